@@ -1,0 +1,1 @@
+"""7Bot arm (serial protocol, CRC16/MODBUS frames) behind the MYOE robot interface."""

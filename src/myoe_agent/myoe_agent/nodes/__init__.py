@@ -1,0 +1,1 @@
+"""Thin rclpy nodes: each converts messages to arrays and calls myoe_agent.core."""

@@ -1,0 +1,1 @@
+"""Trossen PincherX-100 (Dynamixel Protocol 2.0) behind the MYOE robot interface."""

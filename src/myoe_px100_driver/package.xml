@@ -1,0 +1,29 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>myoe_px100_driver</name>
+  <version>0.1.0</version>
+  <description>Trossen PincherX-100 (Dynamixel XL430, Protocol 2.0) behind the MYOE robot interface, with a safety layer and a pseudo-terminal servo-bus emulator.</description>
+  <maintainer email="myoe-ros@users.noreply.github.com">MYOE-ROS developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>myoe_msgs</exec_depend>
+  <exec_depend>myoe_agent</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>dynamixel_sdk</exec_depend>
+  <exec_depend>python3-serial</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
+
+  <!-- Python packages from PyPI without rosdep keys (torch, mujoco, ...) are pinned in
+       requirements/requirements.lock at the workspace root. -->
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,1 @@
+"""Simulators (Meta-World, robosuite, Franka Kitchen) behind the MYOE robot interface."""
