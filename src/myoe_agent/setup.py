@@ -29,6 +29,7 @@ setup(
             'bringup = myoe_agent.tools.bringup:main',
             'main_job = myoe_agent.tools.main_job:main',
             'bag_to_episodes = myoe_agent.tools.bag_to_episodes:main',
+            'record_demos = myoe_agent.tools.record_demos:main',
             'bench_agent = myoe_agent.tools.bench_agent:main',
             'bench_graph = myoe_agent.tools.bench_graph:main',
         ],

@@ -23,7 +23,6 @@ setup(
         'console_scripts': [
             'sim_bridge = myoe_sim_bridge.sim_bridge_node:main',
             'scripted_expert = myoe_sim_bridge.expert_node:main',
-            'record_sim_demos = myoe_sim_bridge.record_sim_demos:main',
         ],
     },
 )
