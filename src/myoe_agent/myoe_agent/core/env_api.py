@@ -4,9 +4,10 @@ The sim bridge serves any `SimEnv` as the robot interface; benchmarks and core t
 same object directly. Observations are dicts with the keys `myoe_agent.conversions
 .make_observation` takes:
 
-  state: float32 [D] | None      images: {camera: uint8 [H, W, 3] upright}    goal: float32 [G] | None
-  reward: float (0.0 on reset)   success: bool (this step, not latched)
-  is_first: bool                 is_last: bool (terminal or truncated)        is_terminal: bool
+  state: float32 [D] | None       images: {camera: uint8 [H, W, 3], upright}
+  goal: float32 [G] | None        reward: float (0.0 on reset)
+  success: bool (this step, not latched)
+  is_first: bool                  is_last: bool (terminal or truncated)    is_terminal: bool
 """
 
 from __future__ import annotations

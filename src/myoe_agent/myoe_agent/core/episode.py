@@ -21,7 +21,7 @@ Labelling a finished episode (core.labels) adds:
 
 from __future__ import annotations
 
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 

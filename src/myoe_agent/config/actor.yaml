@@ -1,0 +1,17 @@
+# Parameters of the actor node (ros2 run myoe_agent actor --ros-args --params-file actor.yaml).
+/**:
+  ros__parameters:
+    preset: cpu                 # agent size preset: tiny | cpu | pixels_cpu | paper_12m
+    agent: myoe                 # myoe | dreamer_bc | mbc | mbc_rnn | mbc_vae
+    device: cpu
+    agent_seed: 0
+    config_overrides: "{}"      # JSON object of agent config overrides
+    mode: train                 # train: sampled actions, episodes stored; eval: deterministic
+    eval_interval: 0            # train episodes between evaluation rounds (0: never)
+    eval_episodes: 5
+    chunk_length: 0             # send long episodes in chunks of this many steps (0: whole)
+    store_eval_episodes: false
+    max_episodes: 0             # 0: run until shut down
+    seed: 0                     # seed of the first robot reset
+    replay_service: /replay/insert
+    weights_topic: /policy_weights

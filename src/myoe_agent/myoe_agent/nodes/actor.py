@@ -1,0 +1,254 @@
+"""Actor node: runs the current policy on every observation of one robot and publishes the action;
+collects episodes for the replay server; picks up new weights from the learner between steps.
+
+Interfaces (relative names follow the node's namespace, so one namespace holds one robot):
+  sub  observation (myoe_msgs/Observation)        pub  action (myoe_msgs/Action)
+  sub  policy_weights (transient local)           pub  episode_result (myoe_msgs/EpisodeResult)
+  cli  get_spec, reset (the robot)                cli  replay/insert (myoe_msgs/InsertChunk)
+  srv  actor/set_mode (myoe_msgs/SetMode)         srv  actor/stats (myoe_msgs/Stats)
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import rclpy
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.task import Future
+
+from myoe_agent import conversions
+from myoe_agent.core import weights_codec
+from myoe_agent.core.episode import EpisodeError
+from myoe_agent.core.episode_buffer import EpisodeBuffer
+from myoe_agent.core.spec import RobotSpec
+from myoe_agent.nodes import params, qos
+from myoe_msgs.msg import Action, EpisodeResult, Observation, PolicyWeights
+from myoe_msgs.srv import InsertChunk, Reset, SetMode, Stats
+
+MODES = ("train", "eval")
+
+
+class ActorNode(Node):
+    """One actor for one robot; see the module docstring for its interfaces."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("actor", **kwargs)
+        self.mode = params.declare(self, "mode", "train", "train (sampled actions, episodes "
+                                   "stored) or eval (deterministic, counted apart)")
+        self.eval_interval = params.declare(self, "eval_interval", 0, "train episodes between "
+                                            "evaluation rounds (0: never switch by itself)")
+        self.eval_episodes = params.declare(self, "eval_episodes", 5, "episodes per round")
+        self.chunk_length = params.declare(self, "chunk_length", 0, "send long episodes in "
+                                           "chunks of this many steps (0: whole episodes)")
+        self.store_eval = params.declare(self, "store_eval_episodes", False, "also send eval "
+                                         "episodes to the replay server (it counts and drops)")
+        self.max_episodes = params.declare(self, "max_episodes", 0, "stop after this many "
+                                           "episodes (0: run until shut down)")
+        self.reset_seed = params.declare(self, "seed", 0, "seed of the first reset of the robot")
+        replay_srv = params.declare(self, "replay_service", "/replay/insert", "InsertChunk srv")
+        weights_topic = params.declare(self, "weights_topic", "/policy_weights", "weights topic")
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+
+        self.agent_params = params.declare_agent_params(self)
+        self.replay_service, self.weights_topic = replay_srv, weights_topic
+        self.finished = Future()  # done after max_episodes
+        self.ready = False
+        self.policy_version = 0
+        self._pending: tuple[int, dict] | None = None
+        self._lock = threading.Lock()
+        self.counts = {"train_episodes": 0, "eval_episodes": 0, "env_steps": 0,
+                       "weights_applied": 0, "weights_refused": 0, "bad_observations": 0,
+                       "chunks_sent": 0, "chunks_refused": 0, "chunks_failed": 0}
+        self._eval_left = 0
+        self._name = self.get_fully_qualified_name()
+        self._io = MutuallyExclusiveCallbackGroup()
+        self.spec_waiter = params.SpecWaiter(self, "get_spec", self.setup, callback_group=self._io)
+
+    def setup(self, spec: RobotSpec) -> None:
+        """Build the agent for the robot's spec, then open the interfaces and start."""
+        self.spec = spec
+        self.agent = params.make_agent(self.agent_params, spec)
+        self.buffer = EpisodeBuffer(spec, self.chunk_length)
+        self.state = None
+        self.pub_action = self.create_publisher(Action, "action", qos.STEPS)
+        self.pub_result = self.create_publisher(EpisodeResult, "episode_result", qos.STEPS)
+        self.sub_obs = self.create_subscription(Observation, "observation", self.on_observation,
+                                                qos.STEPS)
+        self.sub_weights = self.create_subscription(PolicyWeights, self.weights_topic,
+                                                    self.on_weights, qos.LATCHED,
+                                                    callback_group=self._io)
+        self.cli_reset = self.create_client(Reset, "reset", callback_group=self._io)
+        self.cli_insert = self.create_client(InsertChunk, self.replay_service,
+                                             callback_group=self._io)
+        self.srv_mode = self.create_service(SetMode, "actor/set_mode", self.on_set_mode)
+        self.srv_stats = self.create_service(Stats, "actor/stats", self.on_stats)
+        self.tmr_start = self.create_timer(0.1, self.start_first_episode,
+                                           callback_group=self._io)
+        self.ready = True
+        self.get_logger().info(f"actor for {spec.robot}/{spec.task} in {self.mode} mode, "
+                               f"agent {self.agent_params['agent']}/"
+                               f"{self.agent_params['preset']}")
+
+    # --- episodes ----------------------------------------------------------------------------
+
+    def start_first_episode(self) -> None:
+        """Start once the robot can reset and (in train mode) the replay server can store."""
+        if not self.cli_reset.service_is_ready():
+            return
+        if self.mode == "train" and not self.cli_insert.service_is_ready():
+            return
+        self.tmr_start.cancel()
+        self.request_reset(int(self.reset_seed))
+
+    def request_reset(self, seed: int = -1) -> None:
+        if self.max_episodes and self.episodes_done >= self.max_episodes:
+            self.get_logger().info(f"{self.episodes_done} episodes done; stopping")
+            self.finished.set_result(True)
+            return
+        self.cli_reset.call_async(Reset.Request(seed=seed))
+
+    @property
+    def episodes_done(self) -> int:
+        return self.counts["train_episodes"] + self.counts["eval_episodes"]
+
+    def on_observation(self, msg: Observation) -> None:
+        try:
+            row = conversions.observation_to_arrays(msg)
+            self.buffer.add_observation(row)
+        except (conversions.ConversionError, EpisodeError) as err:
+            self.counts["bad_observations"] += 1
+            self.get_logger().error(f"observation {msg.episode_id}/{msg.step} refused: {err}")
+            return
+        if msg.is_first:
+            self.episode_id, self.state = msg.episode_id, None
+        if not msg.is_first:
+            self.counts["env_steps"] += 1
+        if msg.is_last:
+            self.finish_episode()
+            return
+        self.apply_pending_weights()
+        batch = {k: v[None] for k, v in row.items() if k in self.spec.observation_shapes()}
+        batch["is_first"] = np.array([msg.is_first])
+        action, self.state = self.agent.act(batch, self.state, self.current_mode)
+        action = action[0]
+        self.buffer.add_action(action)
+        self.pub_action.publish(conversions.make_action(
+            action, episode_id=msg.episode_id, step=msg.step,
+            stamp=self.get_clock().now().to_msg(), policy_version=self.policy_version))
+        self.send_ready_chunks()
+
+    @property
+    def current_mode(self) -> str:
+        return "eval" if self._eval_left > 0 or self.mode == "eval" else "train"
+
+    def finish_episode(self) -> None:
+        mode = self.current_mode
+        self.counts[f"{mode}_episodes"] += 1
+        self.send_ready_chunks(mode)
+        self.pub_result.publish(EpisodeResult(
+            actor=self._name, episode_id=self.episode_id, mode=mode,
+            train_episodes=self.counts["train_episodes"],
+            eval_episodes=self.counts["eval_episodes"], env_steps=self.counts["env_steps"],
+            episode_return=self.buffer.episode_return, success=self.buffer.succeeded,
+            length=self.buffer.length - 1, policy_version=self.policy_version))
+        if mode == "eval" and self._eval_left > 0:
+            self._eval_left -= 1
+        elif (mode == "train" and self.eval_interval
+              and self.counts["train_episodes"] % self.eval_interval == 0):
+            self._eval_left = self.eval_episodes
+        self.request_reset()
+
+    def send_ready_chunks(self, mode: str | None = None) -> None:
+        mode = mode or self.current_mode
+        while self.buffer.chunk_ready():
+            columns, index, final = self.buffer.take_chunk()
+            if mode == "eval" and not self.store_eval:
+                continue
+            chunk = conversions.episode_to_chunk(
+                columns, source=self._name, episode_id=self.episode_id, chunk_index=index,
+                is_final=final, mode=mode, stamp=self.get_clock().now().to_msg())
+            self.cli_insert.call_async(InsertChunk.Request(chunk=chunk)).add_done_callback(
+                self.on_insert_answer)
+            self.counts["chunks_sent"] += 1
+
+    def on_insert_answer(self, future) -> None:
+        answer = future.result()
+        if answer is None:
+            self.counts["chunks_failed"] += 1
+            self.get_logger().error("replay server did not answer an insert")
+        elif not answer.accepted:
+            self.counts["chunks_refused"] += 1
+            self.get_logger().error(f"replay server refused a chunk: {answer.message}")
+
+    # --- weights -----------------------------------------------------------------------------
+
+    def on_weights(self, msg: PolicyWeights) -> None:
+        """Decode and check in the I/O callback group; the swap happens between two steps."""
+        try:
+            if msg.config_hash != self.agent.config_hash:
+                raise weights_codec.WeightsError(
+                    f"config hash {msg.config_hash[:12]} is not this actor's "
+                    f"{self.agent.config_hash[:12]} (learner and actor run different configs)")
+            tensors = weights_codec.decode(bytes(msg.payload), msg.checksum, msg.format)
+        except weights_codec.WeightsError as err:
+            self.counts["weights_refused"] += 1
+            self.get_logger().error(f"weights v{msg.version} refused: {err}; keeping "
+                                    f"v{self.policy_version}")
+            return
+        with self._lock:
+            self._pending = (msg.version, tensors)
+
+    def apply_pending_weights(self) -> None:
+        with self._lock:
+            pending, self._pending = self._pending, None
+        if pending is None:
+            return
+        version, tensors = pending
+        try:
+            self.agent.load_acting_weights(tensors)
+        except ValueError as err:
+            self.counts["weights_refused"] += 1
+            self.get_logger().error(f"weights v{version} refused: {err}; keeping "
+                                    f"v{self.policy_version}")
+            return
+        self.policy_version = version
+        self.counts["weights_applied"] += 1
+
+    # --- services ----------------------------------------------------------------------------
+
+    def on_set_mode(self, request: SetMode.Request, response: SetMode.Response):
+        if request.mode not in MODES:
+            response.success, response.message = False, f"mode must be one of {MODES}"
+            return response
+        self.mode, self._eval_left = request.mode, 0
+        response.success, response.message = True, f"mode is {request.mode}"
+        return response
+
+    def on_stats(self, request: Stats.Request, response: Stats.Response):
+        stats = dict(self.counts, policy_version=self.policy_version)
+        response.keys, response.values = list(stats), [float(v) for v in stats.values()]
+        return response
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ActorNode()
+        executor = MultiThreadedExecutor(num_threads=2)
+        executor.add_node(node)
+        executor.spin_until_future_complete(node.finished)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

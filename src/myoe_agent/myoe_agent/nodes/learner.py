@@ -1,0 +1,246 @@
+"""Learner node (`ros2 run myoe_agent learner`): samples batches from the replay server, trains
+the agent, publishes acting weights (transient local) every N updates, checkpoints periodically
+and on SIGINT/SIGTERM, and resumes from the latest checkpoint of its run directory.
+
+Training runs in a thread of its own; the executor keeps serving ROS meanwhile.
+  cli  replay/sample, replay/stats        pub  policy_weights (myoe_msgs/PolicyWeights)
+  cli  get_spec (the robot, or spec_file) srv  learner/stats (myoe_msgs/Stats)
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.task import Future
+
+from myoe_agent import conversions
+from myoe_agent.core import weights_codec
+from myoe_agent.core.checkpoint_dir import CheckpointDir
+from myoe_agent.core.metrics_log import MetricsLog, RateMeter, format_duration
+from myoe_agent.core.spec import RobotSpec
+from myoe_agent.nodes import params, qos
+from myoe_msgs.msg import PolicyWeights
+from myoe_msgs.srv import Sample, Stats
+
+
+class LearnerNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("learner", **kwargs)
+        self.agent_params = params.declare_agent_params(self)
+        self.run_dir = Path(params.declare(self, "run_dir", "runs/default", "checkpoints, "
+                                           "metrics.csv and TensorBoard logs go here"))
+        self.publish_every = params.declare(self, "publish_every", 20, "publish weights "
+                                            "every this many updates")
+        self.checkpoint_every_s = params.declare(self, "checkpoint_every_s", 300.0, "seconds "
+                                                 "between periodic checkpoints")
+        self.keep_checkpoints = params.declare(self, "keep_checkpoints", 2, "checkpoints kept")
+        self.max_updates = params.declare(self, "max_updates", 0, "stop after this many "
+                                          "updates (0: until shut down); sets the ETA")
+        self.use_positive = params.declare(self, "use_positive_table", True, "one update on a "
+                                           "batch of the positive table per step (reference)")
+        self.log_every_s = params.declare(self, "log_every_s", 10.0, "seconds between "
+                                          "progress lines and metric rows")
+        self.tensorboard = params.declare(self, "tensorboard", True, "write TensorBoard logs")
+        spec_file = params.declare(self, "spec_file", "", "RobotSpec JSON instead of asking "
+                                   "the robot's get_spec")
+        spec_service = params.declare(self, "spec_service", "get_spec", "robot get_spec srv")
+        replay = params.declare(self, "replay_namespace", "/replay", "replay server services")
+
+        self.finished = Future()
+        self.failed: str | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.agent = None
+        self.version = 0
+        self.counters = {"updates": 0, "skipped_updates": 0, "not_ready": 0}
+        self.replay_stats: dict[str, float] = {}
+        group = ReentrantCallbackGroup()
+        self.cli_sample = self.create_client(Sample, f"{replay}/sample", callback_group=group)
+        self.cli_stats = self.create_client(Stats, f"{replay}/stats", callback_group=group)
+        self.pub_weights = self.create_publisher(PolicyWeights, "policy_weights", qos.LATCHED)
+        self.srv_stats = self.create_service(Stats, "learner/stats", self.on_stats)
+        if spec_file:
+            spec = RobotSpec.from_dict(json.loads(Path(spec_file).read_text()))
+            self._spec_timer = self.create_timer(0.01, lambda: self._setup_once(spec))
+        else:
+            self.spec_waiter = params.SpecWaiter(self, spec_service, self.setup,
+                                                 callback_group=group)
+
+    def _setup_once(self, spec: RobotSpec) -> None:
+        self.destroy_timer(self._spec_timer)
+        self.setup(spec)
+
+    def setup(self, spec: RobotSpec) -> None:
+        """Build or resume the agent, publish its weights, start the training thread."""
+        self.checkpoints = CheckpointDir(self.run_dir / "checkpoints", self.keep_checkpoints)
+        fresh = params.make_agent(self.agent_params, spec)
+        latest = self.checkpoints.latest()
+        if latest is None:
+            self.agent = fresh
+            self.get_logger().info(f"new run in {self.run_dir}")
+        else:
+            from myoe_agent.core.agent import Agent
+            try:
+                self.agent = Agent.load_checkpoint(latest, spec,
+                                                   device=self.agent_params["device"])
+            except ValueError as err:
+                self.fail(f"cannot resume from {latest}: {err}")
+                return
+            if self.agent.config_hash != fresh.config_hash:
+                self.fail(f"the checkpoint {latest} was made with another config "
+                          f"({self.agent.config_hash[:12]}) than this learner's "
+                          f"({fresh.config_hash[:12]}); use another run_dir or the same preset")
+                return
+            self.get_logger().info(f"resumed from {latest} at update {self.agent.step}")
+        counts = self.agent.parameter_counts()
+        self.get_logger().info("parameters: " + ", ".join(f"{k} {v:,}" for k, v in counts.items()))
+        self.metrics = MetricsLog(self.run_dir, tensorboard=self.tensorboard)
+        self.publish_weights()
+        self._thread = threading.Thread(target=self.train_loop, name="train", daemon=True)
+        self._thread.start()
+
+    def fail(self, message: str) -> None:
+        self.get_logger().fatal(message)
+        self.failed = message
+        if not self.finished.done():
+            self.finished.set_result(False)
+
+    # --- training ----------------------------------------------------------------------------
+
+    def train_loop(self) -> None:
+        rate, last_log, last_ckpt = RateMeter(), time.monotonic(), time.monotonic()
+        batch_size, length = self.agent.batch_size, self.agent.sequence_length
+        try:
+            while not self._stop.is_set():
+                if self.max_updates and self.agent.step >= self.max_updates:
+                    break
+                batch = self.sample("main", batch_size, length)
+                if batch is None:
+                    continue
+                positive = self.sample("positive", batch_size, length, wait=0.0) \
+                    if self.use_positive else None
+                metrics = self.agent.train(batch, positive)
+                self.counters["updates"] = self.agent.step
+                if metrics.get("skipped", 0.0):
+                    self.counters["skipped_updates"] += 1
+                if self.agent.step % self.publish_every == 0:
+                    self.publish_weights()
+                now = time.monotonic()
+                if now - last_ckpt >= self.checkpoint_every_s:
+                    self.save_checkpoint()
+                    last_ckpt = now
+                if now - last_log >= self.log_every_s:
+                    self.log_progress(metrics, rate.update(self.agent.step, now))
+                    last_log = now
+        except Exception as err:  # noqa: BLE001 - a dead training thread must be loud
+            self.fail(f"training stopped: {type(err).__name__}: {err}")
+            raise
+        finally:
+            if self.failed is None:
+                self.save_checkpoint()
+                if rclpy.ok(context=self.context):
+                    self.publish_weights()
+        if not self.finished.done():
+            self.finished.set_result(True)
+
+    def sample(self, table: str, batch_size: int, length: int, wait: float = 1.0):
+        request = Sample.Request(table=table, batch_size=batch_size, sequence_length=length,
+                                 timeout_s=wait)
+        answer = self.call(self.cli_sample, request, timeout=wait + 30.0)
+        if answer is None or not answer.ready:
+            if table == "main":
+                self.counters["not_ready"] += 1
+                self._stop.wait(0.2)
+            return None
+        return conversions.tensors_to_arrays(answer.batch.tensors)
+
+    def call(self, client, request, timeout: float):
+        """A service call from the training thread that gives up on shutdown or timeout."""
+        if not client.service_is_ready():
+            self._stop.wait(0.5)
+            return None
+        done = threading.Event()
+        future = client.call_async(request)
+        future.add_done_callback(lambda _: done.set())
+        end = time.monotonic() + timeout
+        while not done.wait(0.1):
+            if self._stop.is_set() or time.monotonic() > end:
+                client.remove_pending_request(future)
+                return None
+        return future.result()
+
+    def publish_weights(self) -> None:
+        payload, digest = weights_codec.encode(self.agent.acting_weights())
+        self.version += 1
+        msg = PolicyWeights(version=self.version, learner_step=self.agent.step,
+                            config_hash=self.agent.config_hash, checksum=digest,
+                            format=weights_codec.FORMAT, payload=payload)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_weights.publish(msg)
+
+    def save_checkpoint(self) -> None:
+        path = self.checkpoints.next_path(self.agent.step)
+        self.agent.save_checkpoint(path)
+        self.checkpoints.commit(path)
+        self.get_logger().info(f"checkpoint {path.name} at update {self.agent.step}")
+
+    def log_progress(self, metrics: dict[str, float], rate: float) -> None:
+        future = self.cli_stats.call_async(Stats.Request()) if self.cli_stats.service_is_ready() \
+            else None
+        if future is not None:
+            future.add_done_callback(lambda f: self.replay_stats.update(
+                zip(f.result().keys, f.result().values)) if f.result() else None)
+        eta = ""
+        if self.max_updates and rate > 0:
+            eta = f" | ETA {format_duration((self.max_updates - self.agent.step) / rate)}"
+        losses = " ".join(f"{k.split('/')[-1]} {v:.3g}" for k, v in list(metrics.items())[:4])
+        steps = int(self.replay_stats.get("steps", 0))
+        self.get_logger().info(f"update {self.agent.step} | {rate:.2f} upd/s | replay {steps} "
+                               f"steps | {losses}{eta}")
+        self.metrics.write(self.agent.step, {**metrics, "updates_per_s": rate,
+                                             "replay_steps": float(steps)})
+
+    def stop(self) -> None:
+        """Finish the current update, then checkpoint (done by the training thread)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        if self.agent is not None and hasattr(self, "metrics"):
+            self.metrics.close()
+
+    def on_stats(self, request: Stats.Request, response: Stats.Response):
+        stats = dict(self.counters, weights_version=self.version)
+        response.keys, response.values = list(stats), [float(v) for v in stats.values()]
+        return response
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node, code = None, 0
+    try:
+        node = LearnerNode()
+        executor = MultiThreadedExecutor(num_threads=3)
+        executor.add_node(node)
+        executor.spin_until_future_complete(node.finished)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.stop()
+            code = 1 if node.failed else 0
+            node.destroy_node()
+        rclpy.try_shutdown()
+    raise SystemExit(code)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,78 @@
+"""Parameter declaration with descriptors, and the agent/spec set-up nodes share."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from typing import Any
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+
+from myoe_agent import conversions
+from myoe_agent.core.spec import RobotSpec
+from myoe_msgs.srv import GetSpec
+
+
+def declare(node: Node, name: str, default: Any, description: str, read_only: bool = True):
+    """Declare one parameter with a description and return its value."""
+    descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    return node.declare_parameter(name, default, descriptor).value
+
+
+def declare_agent_params(node: Node) -> dict[str, Any]:
+    """The parameters that pick the agent: preset, algorithm, device, seed, overrides."""
+    return {
+        "preset": declare(node, "preset", "cpu", "agent size preset: tiny, cpu, pixels_cpu, "
+                          "paper_12m"),
+        "agent": declare(node, "agent", "myoe", "algorithm: myoe, dreamer_bc, mbc, mbc_rnn, "
+                         "mbc_vae"),
+        "device": declare(node, "device", "cpu", "torch device: cpu or cuda"),
+        "agent_seed": declare(node, "agent_seed", 0, "seed of the agent's initialisation"),
+        "overrides": declare(node, "config_overrides", "{}", "JSON object of config "
+                             "overrides, e.g. {\"batch_size\": 8}"),
+    }
+
+
+def make_agent(agent_params: dict[str, Any], spec: RobotSpec):
+    """Build the agent these parameters describe (imports torch only here)."""
+    from myoe_agent.core.agent import Agent
+    from myoe_agent.core.config import load_config
+
+    try:
+        overrides = json.loads(agent_params["overrides"] or "{}")
+    except json.JSONDecodeError as err:
+        raise ValueError(f"config_overrides is not valid JSON: {err}") from None
+    config = load_config(agent_params["preset"], agent=agent_params["agent"],
+                         overrides=overrides)
+    return Agent(config, spec, device=agent_params["device"], seed=agent_params["agent_seed"])
+
+
+class SpecWaiter:
+    """Asks a robot's get_spec until it answers, then calls `on_spec(spec)` once, without
+    blocking the executor (so a robot in the same process can answer)."""
+
+    def __init__(self, node: Node, service: str, on_spec: Callable[[RobotSpec], None],
+                 period: float = 0.2, callback_group=None) -> None:
+        self.node, self.on_spec = node, on_spec
+        self.client = node.create_client(GetSpec, service, callback_group=callback_group)
+        self.future = None
+        self.waited = 0.0
+        self.period = period
+        self.timer = node.create_timer(period, self._poll, callback_group=callback_group)
+
+    def _poll(self) -> None:
+        self.waited += self.period
+        if self.future is None:
+            if self.client.service_is_ready():
+                self.future = self.client.call_async(GetSpec.Request())
+                self.future.add_done_callback(self._answered)
+            elif abs(self.waited % 5.0) < self.period / 2:
+                self.node.get_logger().info(
+                    f"waiting for the robot's {self.client.srv_name} service "
+                    f"({self.waited:.0f} s)")
+
+    def _answered(self, future) -> None:
+        self.timer.cancel()
+        self.node.destroy_timer(self.timer)
+        self.on_spec(conversions.msg_to_spec(future.result().spec))

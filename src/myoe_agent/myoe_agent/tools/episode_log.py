@@ -1,0 +1,110 @@
+"""Per-episode results (from the actors' episode_result topic) as rows, CSV and summary figures."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import os
+from pathlib import Path
+
+FIELDS = ("actor", "episode_id", "mode", "train_episodes", "eval_episodes", "env_steps",
+          "episode_return", "success", "length", "policy_version", "wall_s")
+
+
+@dataclasses.dataclass
+class EpisodeRow:
+    actor: str
+    episode_id: int
+    mode: str
+    train_episodes: int
+    eval_episodes: int
+    env_steps: int
+    episode_return: float
+    success: bool
+    length: int
+    policy_version: int
+    wall_s: float
+
+    @classmethod
+    def from_msg(cls, msg, wall_s: float) -> EpisodeRow:
+        return cls(actor=msg.actor, episode_id=int(msg.episode_id), mode=msg.mode,
+                   train_episodes=int(msg.train_episodes), eval_episodes=int(msg.eval_episodes),
+                   env_steps=int(msg.env_steps), episode_return=float(msg.episode_return),
+                   success=bool(msg.success), length=int(msg.length),
+                   policy_version=int(msg.policy_version), wall_s=round(wall_s, 2))
+
+
+def write_csv(rows: list[EpisodeRow], path: str | os.PathLike) -> None:
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=FIELDS)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow(dataclasses.asdict(row))
+
+
+def read_csv(path: str | os.PathLike) -> list[EpisodeRow]:
+    with open(path, newline="") as f:
+        out = []
+        for r in csv.DictReader(f):
+            out.append(EpisodeRow(
+                actor=r["actor"], episode_id=int(r["episode_id"]), mode=r["mode"],
+                train_episodes=int(r["train_episodes"]), eval_episodes=int(r["eval_episodes"]),
+                env_steps=int(r["env_steps"]), episode_return=float(r["episode_return"]),
+                success=r["success"] in ("True", "true", "1"), length=int(r["length"]),
+                policy_version=int(r["policy_version"]), wall_s=float(r["wall_s"])))
+        return out
+
+
+def last_n_success(rows: list[EpisodeRow], n: int, mode: str = "eval") -> tuple[float, int]:
+    """Success rate over the last `n` episodes of `mode` (the paper's headline figure), and how
+    many episodes it is over (fewer than n early in a run)."""
+    chosen = [r for r in rows if r.mode == mode][-n:]
+    if not chosen:
+        return float("nan"), 0
+    return sum(r.success for r in chosen) / len(chosen), len(chosen)
+
+
+def eval_rounds(rows: list[EpisodeRow], round_size: int) -> list[tuple[int, float, float]]:
+    """Consecutive eval episodes grouped into rounds: (env steps at the round's end, success
+    rate, mean return) per complete round."""
+    evals = [r for r in rows if r.mode == "eval"]
+    out = []
+    for start in range(0, len(evals) - round_size + 1, round_size):
+        group = evals[start:start + round_size]
+        out.append((max(r.env_steps for r in group), sum(r.success for r in group) / round_size,
+                    sum(r.episode_return for r in group) / round_size))
+    return out
+
+
+def plot_learning_curve(rows: list[EpisodeRow], round_size: int, path: str | os.PathLike,
+                        title: str) -> Path:
+    """Eval success per round and train success (moving average) against env steps, as PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_s, ax_r) = plt.subplots(1, 2, figsize=(10, 3.8))
+    rounds = eval_rounds(rows, round_size)
+    if rounds:
+        steps, success, returns = zip(*rounds)
+        ax_s.plot(steps, success, "o-", color="tab:blue", label=f"eval ({round_size} episodes)")
+        ax_r.plot(steps, returns, "o-", color="tab:blue", label="eval")
+    train = [r for r in rows if r.mode == "train"]
+    if train:
+        window = 10
+        xs = [r.env_steps for r in train]
+        ys = [sum(t.success for t in train[max(0, i - window + 1):i + 1]) /
+              len(train[max(0, i - window + 1):i + 1]) for i in range(len(train))]
+        ax_s.plot(xs, ys, color="tab:orange", alpha=0.8, label=f"train (last {window})")
+        ax_r.plot(xs, [r.episode_return for r in train], ".", color="tab:orange", alpha=0.5,
+                  label="train")
+    ax_s.set(xlabel="env steps", ylabel="success rate", ylim=(-0.05, 1.05), title=title)
+    ax_r.set(xlabel="env steps", ylabel="episode return", title="return")
+    for ax in (ax_s, ax_r):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
