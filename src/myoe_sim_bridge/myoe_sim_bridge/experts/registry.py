@@ -1,0 +1,56 @@
+"""Scripted experts by robot and task: Meta-World's own policies, and the bridge's own for
+robosuite Lift/Door, the four Franka Kitchen tasks and the point mass.
+
+    expert = make_expert("metaworld", "button-press-v3", noise_std=0.1, seed=0)
+    expert.reset(env); action = expert.act(obs)
+
+Experts read only the observation (its state vector) and `env.spec` (given at reset), so the
+same expert drives an in-process env and, through the scripted_expert node, a robot over ROS.
+"""
+
+from __future__ import annotations
+
+from myoe_agent.core.env_api import Expert
+
+from myoe_sim_bridge.envs.registry import canonical_task
+from myoe_sim_bridge.experts.noise import NoisyExpert
+
+
+def expert_tasks(robot: str) -> list[str]:
+    """Tasks of `robot` that have a scripted expert."""
+    if robot == "metaworld":
+        from myoe_sim_bridge.experts.metaworld_expert import metaworld_expert_tasks
+        return metaworld_expert_tasks()
+    if robot == "robosuite":
+        from myoe_sim_bridge.experts.robosuite_experts import EXPERTS
+        return sorted(EXPERTS)
+    if robot == "kitchen":
+        from myoe_sim_bridge.experts.kitchen_experts import EXPERTS
+        return sorted(EXPERTS)
+    if robot == "pointmass":
+        from myoe_sim_bridge.envs.pointmass_env import pointmass_tasks
+        return pointmass_tasks()
+    raise ValueError(f"no scripted experts for robot {robot!r}")
+
+
+def _make_plain_expert(robot: str, task: str) -> Expert:
+    if robot == "metaworld":
+        from myoe_sim_bridge.experts.metaworld_expert import MetaWorldExpert
+        return MetaWorldExpert(task)
+    if robot == "pointmass":
+        from myoe_sim_bridge.envs.pointmass_env import make_pointmass_expert
+        return make_pointmass_expert(task)
+    if robot == "robosuite":
+        from myoe_sim_bridge.experts.robosuite_experts import EXPERTS
+    else:
+        from myoe_sim_bridge.experts.kitchen_experts import EXPERTS
+    if task not in EXPERTS:
+        raise ValueError(f"no scripted expert for {robot} task {task!r}; experts exist for "
+                         f"{', '.join(sorted(EXPERTS))}")
+    return EXPERTS[task]()
+
+
+def make_expert(robot: str, task: str, noise_std: float = 0.0, seed: int = 0) -> Expert:
+    """The scripted expert of `robot`/`task`; noise_std > 0 adds clipped Gaussian noise."""
+    task = canonical_task(robot, task)
+    return NoisyExpert(_make_plain_expert(robot, task), noise_std, seed)
