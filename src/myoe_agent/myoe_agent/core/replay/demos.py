@@ -1,0 +1,52 @@
+"""Expert demonstrations for the replay: episode files (core.episode_io) named by `demo_paths`.
+
+A path is a file or a directory (searched recursively for *.safetensors). Every demonstration
+must be a complete episode of the robot's spec; label columns it may carry are dropped (the
+replay labels every demonstration as expert itself). A missing path, an empty directory, a
+corrupt file or a file of another robot stops the server with an error naming it: demos are
+the run's input, so none is skipped or moved.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+
+from myoe_agent.core.episode import LABEL_KEYS, Episode, EpisodeError, validate
+from myoe_agent.core.episode_io import EpisodeFileError, load_episode
+from myoe_agent.core.replay.errors import ReplayError
+from myoe_agent.core.spec import RobotSpec
+
+
+def demo_files(paths: Iterable[str]) -> list[Path]:
+    """The episode files named by `paths` (files, or directories searched recursively)."""
+    files: list[Path] = []
+    for entry in paths:
+        if not entry:
+            continue
+        path = Path(entry).expanduser()
+        if path.is_dir():
+            found = sorted(path.rglob("*.safetensors"))
+            if not found:
+                raise ReplayError(f"demo directory {path} holds no *.safetensors episode files")
+            files.extend(found)
+        elif path.is_file():
+            files.append(path)
+        else:
+            raise ReplayError(f"demo path {path} does not exist")
+    return files
+
+
+def load_demo(path: Path, spec: RobotSpec) -> Episode:
+    """One demonstration's unlabelled columns, checked against the spec."""
+    try:
+        episode, _ = load_episode(path)
+    except EpisodeFileError as err:
+        raise ReplayError(f"demo file is unusable: {err}") from None
+    episode = {k: v for k, v in episode.items() if k not in LABEL_KEYS}
+    try:
+        validate(episode, spec, complete=True)
+    except EpisodeError as err:
+        raise ReplayError(f"demo {path} does not fit the robot {spec.robot}/{spec.task}: "
+                          f"{err}") from None
+    return episode
