@@ -16,7 +16,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from myoe_agent.core.spec import RobotSpec
+from myoe_agent.core.spec import IMAGE_PREFIX, RobotSpec
 
 Obs = dict[str, Any]
 
@@ -45,3 +45,16 @@ class Expert(Protocol):
 
     def act(self, obs: Obs) -> np.ndarray:
         """The expert's action for this observation."""
+
+
+def observation_row(obs: Obs) -> dict[str, Any]:
+    """An observation dict as one row of episode columns (core.episode): state, image/<cam>,
+    goal, reward and flags."""
+    row = {k: obs[k] for k in ("reward", "success", "is_first", "is_last", "is_terminal")}
+    if obs.get("state") is not None:
+        row["state"] = obs["state"]
+    if obs.get("goal") is not None:
+        row["goal"] = obs["goal"]
+    for name, image in (obs.get("images") or {}).items():
+        row[IMAGE_PREFIX + name] = image
+    return row

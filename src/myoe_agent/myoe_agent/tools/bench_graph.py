@@ -1,0 +1,169 @@
+"""Benchmark of the closed loop: env steps/s through the ROS graph against a plain in-process
+loop with the same policy and simulator, and the actor's inference latency per observation.
+
+  ./myoe run myoe_agent bench_graph [--seconds 30] [--preset cpu] [--out docs/bench_graph.txt]
+
+Both loops run the same agent preset (eval mode, deterministic) on the same simulator and
+episode length, one after the other in the same run, so the ratio is fair on a noisy machine.
+The graph loop is the real one: sim_bridge and actor as separate processes over DDS.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from myoe_agent.core.env_api import observation_row
+
+
+def inprocess_steps_per_s(robot: str, task: str, preset: str, steps: int,
+                          episode_steps: int) -> float:
+    from myoe_sim_bridge.envs.registry import make_env
+
+    from myoe_agent.core.agent import Agent
+    from myoe_agent.core.config import load_config
+
+    env = make_env(robot, task, seed=0, max_episode_steps=episode_steps)
+    agent = Agent(load_config(preset), env.spec)
+    keys = env.spec.observation_shapes()
+    done, state, obs = 0, None, env.reset(seed=0)
+    start = time.perf_counter()
+    while done < steps:
+        row = observation_row(obs)
+        batch = {k: np.asarray(row[k])[None] for k in keys}
+        batch["is_first"] = np.array([obs["is_first"]])
+        action, state = agent.act(batch, state, "eval")
+        obs = env.step(action[0])
+        done += 1
+        if obs["is_last"]:
+            obs, state = env.reset(), None
+    elapsed = time.perf_counter() - start
+    env.close()
+    return steps / elapsed
+
+
+def graph_steps_per_s(robot: str, task: str, preset: str, seconds: float,
+                      episode_steps: int) -> float:
+    """Start sim_bridge + actor (eval mode, nothing stored) and count env steps via the
+    actor's stats over a window after warm-up."""
+    import rclpy
+    from myoe_msgs.srv import Stats
+    from rclpy.context import Context
+
+    from myoe_agent.tools import launch
+
+    graph = launch.Graph({
+        "robot": {"parameters": {"robot": robot, "task": task, "seed": 0,
+                                 "max_episode_steps": episode_steps}},
+        "agent": {"preset": preset}, "actor": {"parameters": {"mode": "eval"}}})
+    graph.nodes = [n for n in graph.nodes if n.name in ("a0/robot", "a0/actor")]
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("bench_graph", context=context)
+    client = node.create_client(Stats, "/a0/actor/stats")
+
+    def env_steps() -> tuple[float, float]:
+        future = client.call_async(Stats.Request())
+        rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+        result = future.result()
+        if result is None:
+            raise RuntimeError("the actor's stats service did not answer")
+        return time.perf_counter(), dict(zip(result.keys, result.values))["env_steps"]
+
+    graph.start()
+    try:
+        if not client.wait_for_service(timeout_sec=120.0):
+            raise RuntimeError("the actor did not come up within 120 s")
+        while env_steps()[1] < 50:  # warm-up: agent built, first episode running
+            if graph.poll_failure():
+                raise RuntimeError(f"{graph.poll_failure().name} died")
+            time.sleep(0.5)
+        t0, s0 = env_steps()
+        time.sleep(seconds)
+        t1, s1 = env_steps()
+    finally:
+        graph.stop()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    return (s1 - s0) / (t1 - t0)
+
+
+def act_latency_ms(preset: str, cameras: tuple[str, ...], calls: int) -> tuple[float, float]:
+    """p50/p99 of one observation -> action: message decode plus agent.act (B=1)."""
+    from builtin_interfaces.msg import Time
+
+    from myoe_agent import conversions
+    from myoe_agent.core.agent import Agent
+    from myoe_agent.core.config import load_config
+    from myoe_agent.core.spec import RobotSpec
+
+    spec = RobotSpec(robot="bench", task="bench", state_dim=39, action_dim=4,
+                     action_low=(-1.0,) * 4, action_high=(1.0,) * 4, camera_names=cameras)
+    agent = Agent(load_config(preset), spec)
+    rng = np.random.default_rng(0)
+    msg = conversions.make_observation(
+        {"state": rng.normal(size=39), "images": {c: rng.integers(0, 255, (64, 64, 3),
+                                                                   dtype=np.uint8)
+                                                  for c in cameras}},
+        episode_id=0, step=0, stamp=Time())
+    state, times = None, []
+    for i in range(calls + 20):
+        start = time.perf_counter()
+        row = conversions.observation_to_arrays(msg)
+        batch = {k: row[k][None] for k in spec.observation_shapes()}
+        batch["is_first"] = np.array([i == 0])
+        _, state = agent.act(batch, state, "train")
+        if i >= 20:
+            times.append((time.perf_counter() - start) * 1e3)
+    return float(np.percentile(times, 50)), float(np.percentile(times, 99))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--robot", default="metaworld")
+    parser.add_argument("--task", default="button-press-v3")
+    parser.add_argument("--preset", default="cpu")
+    parser.add_argument("--pixel-preset", default="pixels_cpu")
+    parser.add_argument("--seconds", type=float, default=30.0, help="graph measuring window")
+    parser.add_argument("--episode-steps", type=int, default=150)
+    parser.add_argument("--calls", type=int, default=500, help="latency samples")
+    parser.add_argument("--out", help="also write the figures to this file")
+    args = parser.parse_args(argv)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    import torch
+
+    torch.set_num_threads(1)  # the actor node is one process on one core in the graph too
+    lines = [f"bench_graph: {args.robot} {args.task}, preset {args.preset}, "
+             f"{os.cpu_count()} CPUs, torch {torch.__version__}"]
+
+    def say(line: str) -> None:
+        lines.append(line)
+        print(line, flush=True)
+
+    print(lines[0], flush=True)
+    p50, p99 = act_latency_ms(args.preset, (), args.calls)
+    say(f"actor latency, state obs ({args.preset}):        p50 {p50:6.2f} ms  p99 {p99:6.2f} ms"
+        "  (target 2 ms)")
+    p50, p99 = act_latency_ms(args.pixel_preset, ("front",), args.calls)
+    say(f"actor latency, 64x64 image ({args.pixel_preset}): p50 {p50:6.2f} ms  p99 "
+        f"{p99:6.2f} ms  (target 10 ms)")
+    graph = graph_steps_per_s(args.robot, args.task, args.preset, args.seconds,
+                              args.episode_steps)
+    local_steps = max(200, int(graph * args.seconds))
+    local = inprocess_steps_per_s(args.robot, args.task, args.preset, local_steps,
+                                  args.episode_steps)
+    say(f"closed loop, in-process:   {local:8.1f} env steps/s")
+    say(f"closed loop, ROS graph:    {graph:8.1f} env steps/s")
+    say(f"ratio graph / in-process:  {graph / local:8.2f}  (target 0.90)")
+    if args.out:
+        Path(args.out).write_text("\n".join(lines) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

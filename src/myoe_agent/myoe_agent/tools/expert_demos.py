@@ -1,0 +1,81 @@
+"""Expert episodes for a task, as the episode files the replay server loads (`demo_paths`).
+
+Where the repository ships demonstrations (bags/<robot>/<task>, rosbag2 MCAP), they are
+converted with bag_to_episodes. Otherwise a seeded scripted-expert run is written through the
+same episode files, in-process (the simulator and expert of myoe_sim_bridge, no ROS), so the
+replay server loads both the same way.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from myoe_agent.core import episode_io, labels
+from myoe_agent.core.env_api import observation_row
+from myoe_agent.core.episode_buffer import EpisodeBuffer
+
+REPO_BAGS = "bags"
+
+
+def shipped_bag_dir(robot: str, task: str) -> Path | None:
+    """bags/<robot>/<task> of the repository, if it holds a bag."""
+    root = Path(os.environ.get("MYOE_ROOT", ".")) / REPO_BAGS / robot / task
+    return root if root.is_dir() and any(root.rglob("metadata.yaml")) else None
+
+
+def prepare_demos(robot: str, task: str, out_dir: str | os.PathLike, count: int = 5,
+                  seed: int = 0, max_episode_steps: int = 0, noise_std: float = 0.0,
+                  cameras: tuple[str, ...] = ()) -> Path:
+    """Write `count` expert episodes to out_dir (reused if already complete); returns out_dir."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if len(list(out.glob("*.safetensors"))) >= count:
+        print(f"[demos] using the {count} expert episodes in {out}", flush=True)
+        return out
+    bags = shipped_bag_dir(robot, task)
+    if bags is not None and not cameras:
+        from myoe_agent.tools.bag_to_episodes import convert_bags
+
+        written = convert_bags([bags], out, limit=count)
+        print(f"[demos] converted {len(written)} shipped demos from {bags}", flush=True)
+        if len(written) >= count:
+            return out
+    record_scripted(robot, task, out, count, seed, max_episode_steps, noise_std, cameras)
+    return out
+
+
+def record_scripted(robot: str, task: str, out: Path, count: int, seed: int,
+                    max_episode_steps: int, noise_std: float, cameras: tuple[str, ...]) -> None:
+    from myoe_sim_bridge.envs.registry import make_env
+    from myoe_sim_bridge.experts.registry import make_expert
+
+    env = make_env(robot, task, seed=seed, max_episode_steps=max_episode_steps,
+                   cameras=cameras)
+    expert = make_expert(robot, task, noise_std=noise_std, seed=seed)
+    buffer = EpisodeBuffer(env.spec)
+    try:
+        for index in range(count):
+            obs = env.reset(seed=seed + index)
+            expert.reset(env)
+            while True:
+                buffer.add_observation(observation_row(obs))
+                if obs["is_last"]:
+                    break
+                action = env.spec.clip_action(np.asarray(expert.act(obs), np.float32))
+                buffer.add_action(action)
+                obs = env.step(action)
+            columns, _, _ = buffer.take_chunk()
+            labelled = labels.label_episode(columns, is_expert=True)
+            meta = {"source": f"scripted:{robot}/{task}", "episode_index": index,
+                    "robot": robot, "task": task, "is_expert": True, "seed": seed + index,
+                    "noise_std": noise_std, "spec": env.spec.to_dict()}
+            episode_io.save_episode(out / f"demo-{index:03d}.safetensors", labelled, meta)
+            print(f"[demos] scripted expert episode {index + 1}/{count}: "
+                  f"{len(columns['reward']) - 1} steps, success "
+                  f"{bool(columns['success'].any())}", flush=True)
+    finally:
+        env.close()
+
