@@ -1,0 +1,205 @@
+"""Recorder node: writes the robot-interface topics of one robot to a rosbag2 MCAP bag, one file
+per episode (see myoe_agent.bags.writer), with the robot's spec and the episode boundaries in
+metadata.yaml, so `ros2 bag info/play`, Foxglove and the converter (bag_to_episodes) read it.
+
+Interfaces (relative names follow the node's namespace, as the robot's do):
+  sub  observation (myoe_msgs/Observation)      sub  action (myoe_msgs/Action; `action_topic`)
+  sub  joint_states (sensor_msgs/JointState)    sub  camera/<name>/image_raw (if record_cameras)
+  cli  get_spec (the robot)
+  srv  ~/start_episode, ~/stop_episode (std_srvs/Trigger; boundaries:=service, or stop early)
+"""
+
+from __future__ import annotations
+
+import datetime
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from rosbags.interfaces import Qos, QosTime
+from sensor_msgs.msg import Image, JointState
+from std_srvs.srv import Trigger
+
+from myoe_agent import conversions
+from myoe_agent.bags.recording import Recorder, RecorderOptions, bag_custom_data
+from myoe_agent.bags.typestore import ACTION, IMAGE, JOINT_STATE, OBSERVATION
+from myoe_agent.bags.writer import EpisodeBagWriter
+from myoe_agent.core.spec import RobotSpec
+from myoe_msgs.msg import Action, Observation
+from myoe_msgs.srv import GetSpec
+
+STEPS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def to_bag_qos(profile: QoSProfile) -> Qos:
+    """An rclpy QoS profile as rosbags' Qos (for offered_qos_profiles in metadata.yaml)."""
+    def span(duration) -> QosTime:
+        ns = int(duration.nanoseconds)
+        return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
+
+    from rosbags.interfaces import QosDurability, QosHistory, QosLiveliness, QosReliability
+    return Qos(QosHistory(int(profile.history)), int(profile.depth),
+               QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
+               span(profile.deadline), span(profile.lifespan),
+               QosLiveliness(int(profile.liveliness)), span(profile.liveliness_lease_duration),
+               bool(profile.avoid_ros_namespace_conventions))
+
+
+class RecordDemoNode(Node):
+    """Records one robot's demonstrations; see the module docstring for its interfaces."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("record_demo", **kwargs)
+        self.output = self._param("output", "", "bag folder to create (empty: "
+                                  "demo_<task>_<time> in the working directory)")
+        boundaries = self._param("boundaries", "flags", "flags: episodes follow the robot's "
+                                 "is_first/is_last; service: ~/start_episode, ~/stop_episode")
+        max_episodes = self._param("max_episodes", 0, "exit after this many complete "
+                                   "episodes (0: record until shut down)")
+        after = self._param("steps_after_success", -1, "end an episode this many steps after "
+                            "its first success (-1: at is_last only)")
+        delay = self._param("close_delay_s", 0.5, "keep an ended episode's file open this "
+                            "long for late actions and frames")
+        keep = self._param("keep_incomplete", True, "list incomplete episodes in the bag "
+                           "(the converter reports and skips them)")
+        self.action_topic = self._param("action_topic", "action", "where the actions are "
+                                        "(e.g. a teach-mode driver's own topic)")
+        self.joint_states = self._param("record_joint_states", True, "record joint_states")
+        self.cameras = self._param("record_cameras", False, "also record camera/<name>/"
+                                   "image_raw (the observation already holds the images)")
+        self.compress = self._param("compress", True, "zstd-compress the MCAP chunks")
+        period = self._param("progress_period_s", 2.0, "seconds between progress lines")
+        self.options = RecorderOptions(boundaries, after, max_episodes, delay, keep)
+        if self.output and Path(self.output).exists() and any(Path(self.output).iterdir()):
+            raise ValueError(f"output {self.output!r} exists and is not empty; choose a new "
+                             f"bag folder")
+        self.recorder: Recorder | None = None
+        self.finished = False
+        self.cli_spec = self.create_client(GetSpec, "get_spec")
+        self._spec_future = None
+        self.srv_start = self.create_service(Trigger, "~/start_episode", self._on_start)
+        self.srv_stop = self.create_service(Trigger, "~/stop_episode", self._on_stop)
+        self.tmr_spec = self.create_timer(0.2, self._ask_spec)
+        self.tmr_tick = self.create_timer(0.1, self._tick)
+        self.tmr_progress = self.create_timer(period, self._progress)
+
+    def _param(self, name: str, default, description: str):
+        descriptor = ParameterDescriptor(description=description, read_only=True)
+        return self.declare_parameter(name, default, descriptor).value
+
+    # --- start-up: the robot's spec, then the bag and the subscriptions ---------------------
+
+    def _ask_spec(self) -> None:
+        if self._spec_future is None and self.cli_spec.service_is_ready():
+            self._spec_future = self.cli_spec.call_async(GetSpec.Request())
+            self._spec_future.add_done_callback(
+                lambda f: self.start(conversions.msg_to_spec(f.result().spec)))
+        elif self._spec_future is None:
+            self.get_logger().info(f"waiting for {self.cli_spec.srv_name}",
+                                   throttle_duration_sec=5.0)
+
+    def start(self, spec: RobotSpec) -> None:
+        """Open the bag for this robot and subscribe to its topics."""
+        self.destroy_timer(self.tmr_spec)
+        self.spec = spec
+        name = self.output or datetime.datetime.now().strftime(f"demo_{spec.task}_%Y%m%d_%H%M%S")
+        topics = {"observation": self.resolve_topic_name("observation"),
+                  "action": self.resolve_topic_name(self.action_topic)}
+        types = {topics["observation"]: OBSERVATION, topics["action"]: ACTION}
+        if self.joint_states:
+            types[self.resolve_topic_name("joint_states")] = JOINT_STATE
+        if self.cameras:
+            for camera in spec.camera_names:
+                types[self.resolve_topic_name(f"camera/{camera}/image_raw")] = IMAGE
+        qos = {t: [to_bag_qos(i.qos_profile) for i in self.get_publishers_info_by_topic(t)][:1]
+               for t in types}
+        writer = EpisodeBagWriter(Path(name), types, custom_data=bag_custom_data(spec, topics),
+                                  qos=qos, compress=self.compress)
+        self.recorder = Recorder(writer, self.options)
+        self.topics = topics
+        self.sub_obs = self.create_subscription(Observation, "observation", self._on_obs,
+                                                STEPS_QOS)
+        self.sub_action = self.create_subscription(Action, self.action_topic, self._on_action,
+                                                   STEPS_QOS)
+        self.sub_other = [self._raw(t, JointState if ty == JOINT_STATE else Image)
+                          for t, ty in types.items() if ty in (JOINT_STATE, IMAGE)]
+        self.get_logger().info(f"recording {spec.robot}/{spec.task} into {writer.path} "
+                               f"({self.options.boundaries} boundaries; topics "
+                               f"{', '.join(types)})")
+
+    def _raw(self, topic: str, msg_type):
+        return self.create_subscription(
+            msg_type, topic, lambda data: self.recorder.on_other(topic, self._now(), data),
+            STEPS_QOS, raw=True)
+
+    # --- callbacks -------------------------------------------------------------------------
+
+    def _now(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _on_obs(self, msg: Observation) -> None:
+        fields = {"episode_id": msg.episode_id, "step": msg.step, "is_first": msg.is_first,
+                  "is_last": msg.is_last, "success": msg.success}
+        self.recorder.on_observation(fields, self.topics["observation"], self._now(),
+                                     serialize_message(msg))
+
+    def _on_action(self, msg: Action) -> None:
+        self.recorder.on_action({"episode_id": msg.episode_id, "step": msg.step},
+                                self.topics["action"], self._now(), serialize_message(msg))
+
+    def _on_start(self, request, response):
+        response.success, response.message = self.recorder.start() if self.recorder else \
+            (False, "not recording yet (waiting for the robot's spec)")
+        return response
+
+    def _on_stop(self, request, response):
+        response.success, response.message = self.recorder.stop(self._now()) \
+            if self.recorder else (False, "not recording yet (waiting for the robot's spec)")
+        return response
+
+    def _tick(self) -> None:
+        if self.recorder is None or self.finished:
+            return
+        before = self.recorder.complete_episodes + self.recorder.incomplete_episodes
+        self.recorder.tick(self._now())
+        if self.recorder.complete_episodes + self.recorder.incomplete_episodes > before:
+            self._progress()
+        if self.recorder.done:
+            self.get_logger().info(f"recorded {self.recorder.complete_episodes} episodes; done")
+            self.close()
+
+    def _progress(self) -> None:
+        if self.recorder is not None and not self.finished:
+            self.get_logger().info(self.recorder.progress())
+
+    def close(self) -> None:
+        """Finish the bag (an episode in progress is kept, marked incomplete)."""
+        if self.recorder is not None and not self.finished:
+            self.recorder.close()
+            self.get_logger().info(f"bag closed: {self.recorder.writer.path} "
+                                   f"({self.recorder.progress()})")
+        self.finished = True
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = RecordDemoNode()
+        while rclpy.ok() and not node.finished:
+            rclpy.spin_once(node, timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
