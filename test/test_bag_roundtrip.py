@@ -222,3 +222,18 @@ def test_a_crash_mid_episode_keeps_the_completed_episodes(tmp_path):
     assert [c.metadata["episode_id"] for c in report.episodes] == [10, 11]
     assert any("never finished" in w for w in report.warnings)
     check_rosbag2_metadata(tmp_path / "crash")
+
+
+def test_state_only_conversion_drops_the_cameras(bag, tmp_path):
+    import dataclasses
+
+    from myoe_agent.tools.bag_to_episodes import convert_bags
+
+    files = convert_bags([bag[0]], tmp_path / "s", limit=2, cameras=(), progress=False)
+    assert [f.name for f in files] == ["demo_ep000.safetensors", "demo_ep001.safetensors"]
+    episode, meta = load_episode(files[0])
+    assert "image/front" not in episode and meta["spec"]["camera_names"] == []
+    np.testing.assert_array_equal(episode["state"], expected_episode(bag[1][0])["state"])
+    state_only = dataclasses.replace(SPEC, camera_names=())
+    report = converter.read_episodes(bag[0], state_only, progress=False)
+    assert all("image/front" not in c.episode for c in report.episodes)

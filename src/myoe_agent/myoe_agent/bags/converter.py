@@ -60,15 +60,22 @@ class ConversionReport:
         return sum(len(e.episode["reward"]) - 1 for e in self.episodes)
 
 
+def _same(field: str, have: Any, want: Any) -> bool:
+    if field in ("action_low", "action_high"):
+        return len(have) == len(want) and bool(np.allclose(have, want, atol=1e-6))
+    if field == "camera_names":  # the task may use fewer cameras: the others are dropped
+        return set(want) <= set(have)
+    return have == want
+
+
 def check_spec(bag_spec: RobotSpec, expected: RobotSpec) -> list[str]:
-    """Raise BagError if the bag's spec cannot feed the expected task; warnings otherwise."""
+    """Raise BagError if the bag's spec cannot feed the expected task; warnings otherwise.
+    The task may use a subset of the recorded cameras (the converter drops the others)."""
     for field in ("robot", "task") + SHAPE_FIELDS:
         have, want = getattr(bag_spec, field), getattr(expected, field)
-        if field in ("action_low", "action_high"):
-            same = np.allclose(have, want, atol=1e-6) if len(have) == len(want) else False
-        else:
-            same = have == want
-        if not same:
+        if field in ("image_height", "image_width") and not expected.camera_names:
+            continue
+        if not _same(field, have, want):
             raise BagError(f"the bag's spec has {field}={have!r}, the task's spec "
                            f"{field}={want!r}")
     return [f"the bag's spec has {f.name}={getattr(bag_spec, f.name)!r}, the task's "
@@ -77,19 +84,24 @@ def check_spec(bag_spec: RobotSpec, expected: RobotSpec) -> list[str]:
             and f.name not in SHAPE_FIELDS + ("robot", "task", "goal_description")]
 
 
-def bag_spec(reader: BagReader, expected: RobotSpec | None) -> tuple[RobotSpec, list[str]]:
-    """The spec to check the bag against: the one recorded in it, compared with `expected`."""
+def bag_spec(reader: BagReader, expected: RobotSpec | None
+             ) -> tuple[RobotSpec, RobotSpec, list[str]]:
+    """(recorded spec, spec to convert to, warnings): the spec recorded in the bag, checked
+    against `expected` (the task's) when given."""
     recorded = md.custom_json(reader.custom_data, md.KEY_SPEC)
     if recorded is None:
         if expected is None:
             raise BagError(f"{reader.path}: no RobotSpec in metadata.yaml custom_data "
                            f"[{md.KEY_SPEC!r}]; give the task's spec (--spec)")
-        return expected, [f"{reader.path.name}: no recorded spec; checked against the one given"]
+        return expected, expected, [f"{reader.path.name}: no recorded spec; checked against "
+                                    f"the one given"]
     try:
         spec = RobotSpec.from_dict(recorded)
     except (TypeError, ValueError) as err:
         raise BagError(f"{reader.path}: the recorded RobotSpec is invalid ({err})") from None
-    return spec, check_spec(spec, expected) if expected is not None else []
+    if expected is None:
+        return spec, spec, []
+    return spec, expected, check_spec(spec, expected)
 
 
 def _topic_names(reader: BagReader) -> dict[str, str]:
@@ -183,12 +195,21 @@ def _role(message: Any, names: dict[str, str]) -> str | None:
 
 
 def read_episodes(bag: str | Path, spec: RobotSpec | None = None, *, is_expert: bool = True,
-                  progress: bool = True) -> ConversionReport:
-    """Convert one bag in memory; see the module docstring for what is checked."""
+                  progress: bool = True, cameras: Sequence[str] | None = None
+                  ) -> ConversionReport:
+    """Convert one bag in memory; see the module docstring for what is checked. `cameras`
+    keeps only those recorded cameras (() for state-only episodes)."""
     from myoe_agent.core.labels import label_episode
 
     reader = BagReader(bag)
-    spec, warnings = bag_spec(reader, spec)
+    recorded, spec, warnings = bag_spec(reader, spec)
+    if cameras is not None:
+        unknown = sorted(set(cameras) - set(spec.camera_names))
+        if unknown:
+            raise BagError(f"{reader.path}: cameras {unknown} were not recorded (the bag has "
+                           f"{list(spec.camera_names)})")
+        spec = dataclasses.replace(spec, camera_names=tuple(cameras))
+    drop = set(recorded.image_keys) - set(spec.image_keys)
     report = ConversionReport(reader.path, spec, warnings=warnings)
     observations, actions = collect(reader, progress)
     report.warnings.extend(reader.problems)
@@ -203,7 +224,7 @@ def read_episodes(bag: str | Path, spec: RobotSpec | None = None, *, is_expert: 
                                 f"of its observations could be read (damaged file)")
     for number, segment in enumerate(found):
         number = int((segment.entry or {}).get("index", number))
-        episode, problem = build_episode(segment, index, spec, report.warnings)
+        episode, problem = build_episode(segment, index, spec, report.warnings, drop)
         if problem is not None:
             report.truncated.append(f"episode {number} (id {segment.episode_id}, "
                                     f"{segment.file}): {problem}")
@@ -219,14 +240,18 @@ def read_episodes(bag: str | Path, spec: RobotSpec | None = None, *, is_expert: 
 
 def convert_bag(bag: str | Path, out_dir: str | Path, spec: RobotSpec | None = None, *,
                 is_expert: bool = True, progress: bool = True, overwrite: bool = False,
+                cameras: Sequence[str] | None = None, limit: int | None = None,
                 check: Callable[[ConversionReport], None] | None = None) -> ConversionReport:
-    """Convert one bag and write each episode to out_dir/<bag>_ep<index>.safetensors;
-    `check(report)` may raise BagError before anything is written."""
+    """Convert one bag and write each episode (the first `limit` ones) to
+    out_dir/<bag>_ep<index>.safetensors; `check(report)` may raise BagError before anything is
+    written."""
     from myoe_agent.core.episode_io import save_episode
 
-    report = read_episodes(bag, spec, is_expert=is_expert, progress=progress)
+    report = read_episodes(bag, spec, is_expert=is_expert, progress=progress, cameras=cameras)
     if check is not None:
         check(report)
+    if limit is not None:
+        report.episodes = report.episodes[:max(0, limit)]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     for converted in report.episodes:
@@ -237,9 +262,3 @@ def convert_bag(bag: str | Path, out_dir: str | Path, spec: RobotSpec | None = N
         save_episode(path, converted.episode, converted.metadata)
         report.files.append(path)
     return report
-
-
-def convert_bags(bags: Sequence[str | Path], out_dir: str | Path,
-                 spec: RobotSpec | None = None, **kwargs: Any) -> list[ConversionReport]:
-    """convert_bag for several bags into one folder."""
-    return [convert_bag(bag, out_dir, spec, **kwargs) for bag in bags]

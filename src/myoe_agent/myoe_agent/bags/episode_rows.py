@@ -158,16 +158,18 @@ def _actions(segment: Segment, index: dict, spec: RobotSpec) -> tuple[np.ndarray
 
 
 def build_episode(segment: Segment, index: dict, spec: RobotSpec,
-                  warnings: list[str] | None = None) -> tuple[Episode | None, str | None]:
-    """(episode, None) for a complete segment, (None, why) for a truncated one. Actions
-    outside the spec's bounds are clipped (as the robot clips them), with a warning."""
+                  warnings: list[str] | None = None, drop: Iterable[str] = ()
+                  ) -> tuple[Episode | None, str | None]:
+    """(episode, None) for a complete segment, (None, why) for a truncated one. Columns in
+    `drop` (cameras the task does not use) are left out; actions outside the spec's bounds are
+    clipped (as the robot clips them), with a warning."""
     problem = truncation(segment)
     if problem is not None:
         return None, problem
-    for record in segment.records:
-        check_row(record.row, spec, f"episode {segment.episode_id} step {record.step} "
-                                    f"({record.file})")
-    rows = [r.row for r in segment.records]
+    drop = set(drop)
+    rows = [{k: v for k, v in r.row.items() if k not in drop} for r in segment.records]
+    for record, row in zip(segment.records, rows):
+        check_row(row, spec, f"episode {segment.episode_id} step {record.step} ({record.file})")
     episode: Episode = {key: np.stack([row[key] for row in rows]).astype(column_dtype(key))
                         for key in rows[0]}
     episode["action"], clipped = _actions(segment, index, spec)

@@ -2,7 +2,7 @@
 
   ./myoe run myoe_agent bag_to_episodes bags/button-press-v3 --out runs/demos/button-press-v3
   ./myoe run myoe_agent bag_to_episodes BAG [BAG ...] --out DIR [--spec spec.json]
-      [--robot R] [--task T] [--not-expert] [--overwrite] [--allow-truncated]
+      [--cameras a,b] [--robot R] [--task T] [--not-expert] [--overwrite] [--allow-truncated]
 
 Each bag is a rosbag2 MCAP folder (as record_demo writes it, or `ros2 bag record -s mcap`) or
 one .mcap file. Every complete episode becomes DIR/<bag>_ep<index>.safetensors. Exit status:
@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from myoe_agent.bags.converter import ConversionReport, convert_bag
@@ -24,12 +25,32 @@ from myoe_agent.core.spec import RobotSpec
 EXIT_ERROR, EXIT_TRUNCATED = 1, 3
 
 
+def convert_bags(bags: Sequence[str | Path], out_dir: str | Path, spec: RobotSpec | None = None,
+                 *, limit: int | None = None, cameras: Sequence[str] | None = None,
+                 is_expert: bool = True, progress: bool = True,
+                 overwrite: bool = True) -> list[Path]:
+    """Convert bags into out_dir and return the episode files written (at most `limit` in all).
+    `cameras=()` gives state-only episodes; BagError names what is wrong with a bag."""
+    written: list[Path] = []
+    for bag in bags:
+        left = None if limit is None else limit - len(written)
+        if left is not None and left <= 0:
+            break
+        report = convert_bag(bag, out_dir, spec, is_expert=is_expert, progress=progress,
+                             overwrite=overwrite, cameras=cameras, limit=left)
+        print(summary(report), flush=True)
+        written.extend(report.files)
+    return written
+
+
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="bag_to_episodes", description=__doc__.split("\n")[0])
     parser.add_argument("bags", nargs="+", type=Path, help="bag folders or .mcap files")
     parser.add_argument("--out", type=Path, required=True, help="folder for the episode files")
     parser.add_argument("--spec", type=Path, help="RobotSpec JSON to check the bags against "
                         "(needed for bags without a recorded spec)")
+    parser.add_argument("--cameras", help="comma-separated cameras to keep (empty: state "
+                        "only; default: all recorded)")
     parser.add_argument("--robot", help="fail unless the bag was recorded on this robot")
     parser.add_argument("--task", help="fail unless the bag was recorded for this task")
     parser.add_argument("--not-expert", action="store_true", help="label the episodes as the "
@@ -71,9 +92,11 @@ def main(argv: list[str] | None = None) -> int:
     truncated = False
     try:
         spec = load_spec(args.spec)
+        cameras = None if args.cameras is None else [c for c in args.cameras.split(",") if c]
         for bag in args.bags:
             report = convert_bag(bag, args.out, spec, is_expert=not args.not_expert,
                                  progress=not args.quiet, overwrite=args.overwrite,
+                                 cameras=cameras,
                                  check=lambda r: check_identity(r, args.robot, args.task))
             print(summary(report))
             truncated = truncated or bool(report.truncated)
