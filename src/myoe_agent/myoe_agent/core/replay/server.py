@@ -225,6 +225,13 @@ class ReplayService:
                 return self._insert_open(chunk)
             return self._insert_final(chunk)
 
+    def refuse_undecodable(self, source: str, episode_id: int, chunk_index: int,
+                           reason: str) -> InsertResult:
+        """Count and log a chunk whose tensors could not even be decoded (a node calls this
+        when conversion fails)."""
+        chunk = Chunk({}, source, episode_id, chunk_index, False)
+        return self._refuse(chunk, reason, "rejected_chunks")
+
     def _refuse(self, chunk: Chunk, reason: str, counter: str) -> InsertResult:
         with self._cond:
             self.counts[counter] += 1

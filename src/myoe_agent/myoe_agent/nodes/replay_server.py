@@ -1,0 +1,172 @@
+"""Replay server node (`ros2 run myoe_agent replay_server`): the single owner of experience.
+
+  srv  replay/insert (myoe_msgs/InsertChunk)    accepted only once the chunk is on disk
+  srv  replay/sample (myoe_msgs/Sample)         [B, T, ...] per column, plus rho, valid, ...
+  srv  replay/stats  (myoe_msgs/Stats)          core.replay.server.STAT_KEYS
+  cli  <robot_namespace>/get_spec               unless spec_file is given
+
+The services appear once the robot's spec is known and the directory is loaded. A sample
+request waits for the rate limiter up to min(timeout_s, max_sample_wait_s): the node runs in a
+MultiThreadedExecutor with sampling, inserting and stats in separate mutually exclusive
+callback groups, so inserts (which release a waiting sample) and stats are served meanwhile.
+Everything else is core.replay.ReplayService; see its docstring.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.task import Future
+
+from myoe_agent import conversions
+from myoe_agent.core.labels import LabelConfig
+from myoe_agent.core.replay import Chunk, ReplayConfig, ReplayError, ReplayService
+from myoe_agent.core.spec import RobotSpec
+from myoe_agent.nodes import params
+from myoe_msgs.srv import InsertChunk, Sample, Stats
+
+
+class ReplayServerNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("replay_server", **kwargs)
+        d = params.declare
+        self.directory = d(self, "directory", "runs/default/replay", "replay storage "
+                           "directory (created; relative paths from the working directory)")
+        spec_file = d(self, "spec_file", "", "RobotSpec JSON instead of asking get_spec")
+        robot_ns = d(self, "robot_namespace", "", "namespace of the robot whose get_spec "
+                     "gives the spec")
+        self.demo_paths = self.declare_parameter(
+            "demo_paths", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+                description="expert episode files or directories, loaded at every start",
+                read_only=True)).value or []
+        labels = LabelConfig(
+            discount=d(self, "label_discount", 0.999, "rho decay per step before a success"),
+            threshold=d(self, "label_threshold", 0.001, "positive labels below are 0"),
+            failure_decay=d(self, "label_failure_decay", 0.97, "failed episodes: "
+                            "-decay^(T-1-t)"),
+            expert_needs_success=d(self, "expert_needs_success", False, "true: a failed "
+                                   "expert episode is labelled failed (reference)"))
+        self.config = ReplayConfig(
+            capacity=d(self, "capacity", 500_000, "main table capacity in steps (FIFO)"),
+            positive_capacity=d(self, "positive_capacity", 500_000, "positive table "
+                                "capacity in steps (experts kept on top)"),
+            samples_per_insert=d(self, "samples_per_insert", 32.0, "train ratio: sampled "
+                                 "steps per inserted step (0: no limit)"),
+            min_size_to_sample=d(self, "min_size_to_sample", 64, "main-table steps before "
+                                 "any sampling"),
+            error_buffer=d(self, "error_buffer", 4096.0, "steps the learner may run ahead"),
+            max_sample_wait_s=d(self, "max_sample_wait_s", 10.0, "cap on a sample's wait"),
+            on_corrupt=d(self, "on_corrupt", "quarantine", "a corrupt file at start: "
+                         "quarantine (move to corrupt/, log an error) or fail"),
+            seed=d(self, "seed", 0, "sampling seed"), labels=labels)
+
+        self.finished = Future()  # done with False when the server cannot start
+        self.failed: str | None = None
+        self.service: ReplayService | None = None
+        self.grp_insert = MutuallyExclusiveCallbackGroup()
+        self.grp_sample = MutuallyExclusiveCallbackGroup()
+        self.grp_stats = MutuallyExclusiveCallbackGroup()
+        if spec_file:
+            try:
+                spec = read_spec_file(spec_file)
+            except ValueError as err:
+                self.fail(str(err))
+            else:
+                self.start(spec)
+        else:
+            service = f"{robot_ns.rstrip('/')}/get_spec" if robot_ns else "get_spec"
+            self.spec_waiter = params.SpecWaiter(self, service, self.start,
+                                                 callback_group=self.grp_stats)
+
+    def start(self, spec: RobotSpec) -> None:
+        """Load the directory and the demos, then offer the services."""
+        self.get_logger().info(f"replay for {spec.robot}/{spec.task} in {self.directory}")
+        try:
+            self.service = ReplayService(spec, self.directory, self.config, self.demo_paths,
+                                         logger=self.get_logger())
+        except (ReplayError, ValueError, OSError) as err:
+            self.fail(str(err))
+            return
+        self.srv_insert = self.create_service(InsertChunk, "replay/insert", self.on_insert,
+                                              callback_group=self.grp_insert)
+        self.srv_sample = self.create_service(Sample, "replay/sample", self.on_sample,
+                                              callback_group=self.grp_sample)
+        self.srv_stats = self.create_service(Stats, "replay/stats", self.on_stats,
+                                             callback_group=self.grp_stats)
+        stats = self.service.stats()
+        self.get_logger().info(f"serving {stats['episodes']:.0f} episodes "
+                               f"({stats['steps']:.0f} steps, {stats['expert_episodes']:.0f} "
+                               f"expert) on replay/insert, replay/sample, replay/stats")
+
+    def fail(self, reason: str) -> None:
+        self.failed = f"the replay server cannot start: {reason}"
+        self.get_logger().fatal(self.failed)
+        self.finished.set_result(False)
+
+    def on_insert(self, request: InsertChunk.Request, response: InsertChunk.Response):
+        msg = request.chunk
+        try:
+            columns = conversions.chunk_to_episode(msg)
+        except conversions.ConversionError as err:
+            result = self.service.refuse_undecodable(msg.source, msg.episode_id,
+                                                     msg.chunk_index, str(err))
+        else:
+            result = self.service.insert(Chunk(columns, msg.source, msg.episode_id,
+                                               msg.chunk_index, msg.is_final, msg.is_expert,
+                                               msg.mode))
+        response.accepted, response.message = result.accepted, result.message
+        response.stored_steps = result.stored_steps
+        return response
+
+    def on_sample(self, request: Sample.Request, response: Sample.Response):
+        result = self.service.sample(request.table, request.batch_size,
+                                     request.sequence_length, request.timeout_s)
+        response.ready, response.message = result.ready, result.message
+        if result.ready:
+            response.batch.header.stamp = self.get_clock().now().to_msg()
+            response.batch.tensors = conversions.arrays_to_tensors(result.sequences.columns)
+        return response
+
+    def on_stats(self, request: Stats.Request, response: Stats.Response):
+        stats = self.service.stats()
+        response.keys, response.values = list(stats), [float(v) for v in stats.values()]
+        return response
+
+
+def read_spec_file(path: str) -> RobotSpec:
+    """A RobotSpec from JSON (RobotSpec.to_dict()), with an error that names the file."""
+    try:
+        return RobotSpec.from_dict(json.loads(Path(path).expanduser().read_text()))
+    except (OSError, ValueError, TypeError) as err:
+        raise ValueError(f"spec_file {path} is not a readable RobotSpec JSON: {err}") from None
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node, code = None, 0
+    try:
+        node = ReplayServerNode()
+        executor = MultiThreadedExecutor(num_threads=4)
+        executor.add_node(node)
+        executor.spin_until_future_complete(node.finished)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            code = 1 if node.failed else 0
+            node.destroy_node()
+        rclpy.try_shutdown()
+    raise SystemExit(code)
+
+
+if __name__ == "__main__":
+    main()
