@@ -77,11 +77,12 @@ def _rate(count: float, seconds: float) -> float:
     return count / max(seconds, 1e-9)
 
 
-def bench_service(spec: RobotSpec, steps: int, length: int, batch: int, seq: int) -> None:
+def bench_service(spec: RobotSpec, steps: int, length: int, batch: int, seq: int,
+                  parent: str | None = None) -> None:
     rng = np.random.default_rng(0)
     episodes = [synthetic_episode(spec, length, rng, success_at=length // 2 if i % 2 else None)
                 for i in range(max(1, steps // length))]
-    with tempfile.TemporaryDirectory(prefix="myoe-bench-replay-") as directory:
+    with tempfile.TemporaryDirectory(prefix="myoe-bench-replay-", dir=parent) as directory:
         service = ReplayService(spec, directory, ReplayConfig(capacity=steps + length,
                                                               samples_per_insert=0))
         start = time.perf_counter()
@@ -129,6 +130,72 @@ def bench_sampling(table: Table, batch: int, seq: int, what: str, seconds: float
           f"{_rate(count * batch * seq, took):,.0f} steps/s")
 
 
+def bench_ros(spec: RobotSpec, steps: int, length: int, batch: int, seq: int,
+              parent: str | None = None, samples: int = 20) -> None:
+    """The same through the node: InsertChunk and Sample calls over DDS on loopback."""
+    import json
+    import threading
+
+    import rclpy
+    from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from myoe_agent import conversions
+    from myoe_agent.nodes.replay_server import ReplayServerNode
+    from myoe_msgs.srv import InsertChunk, Sample
+
+    rng = np.random.default_rng(3)
+    episode = synthetic_episode(spec, length, rng, success_at=length // 2)
+    count = max(1, steps // length)
+    rclpy.init()
+    with tempfile.TemporaryDirectory(prefix="myoe-bench-replay-", dir=parent) as directory:
+        spec_file = f"{directory}/spec.json"
+        with open(spec_file, "w") as f:
+            json.dump(spec.to_dict(), f)
+        overrides = [Parameter("directory", value=f"{directory}/replay"),
+                     Parameter("spec_file", value=spec_file),
+                     Parameter("samples_per_insert", value=0.0),
+                     Parameter("capacity", value=steps + length)]
+        server = ReplayServerNode(parameter_overrides=overrides)
+        server_exec = MultiThreadedExecutor(num_threads=4)
+        server_exec.add_node(server)
+        threading.Thread(target=server_exec.spin, daemon=True).start()
+        client = rclpy.create_node("bench_replay_client")
+        executor = SingleThreadedExecutor()
+        executor.add_node(client)
+
+        def call(cli, request):
+            cli.wait_for_service(timeout_sec=10.0)
+            future = cli.call_async(request)
+            executor.spin_until_future_complete(future, timeout_sec=60.0)
+            return future.result()
+
+        insert = client.create_client(InsertChunk, "replay/insert")
+        sample = client.create_client(Sample, "replay/sample")
+        start = time.perf_counter()
+        for i in range(count):
+            msg = conversions.episode_to_chunk(episode, source="bench", episode_id=i,
+                                               chunk_index=0, is_final=True)
+            assert call(insert, InsertChunk.Request(chunk=msg)).accepted
+        took = time.perf_counter() - start
+        print(f"insert over DDS (whole {length}-step episodes): "
+              f"{_rate(count * length, took):,.0f} steps/s, {_rate(count, took):,.1f} "
+              "episodes/s")
+        request = Sample.Request(table="main", batch_size=batch, sequence_length=seq)
+        start = time.perf_counter()
+        for _ in range(samples):
+            answer = call(sample, request)
+            assert answer.ready
+            conversions.tensors_to_arrays(answer.batch.tensors)
+        took = time.perf_counter() - start
+        print(f"sample {batch}x{seq} over DDS (decoded): {_rate(samples, took):,.1f} "
+              f"batches/s = {_rate(samples * batch * seq, took):,.0f} steps/s")
+        server_exec.shutdown()
+        server.destroy_node()
+        client.destroy_node()
+    rclpy.try_shutdown()
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20_000, help="steps to store")
@@ -136,12 +203,20 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--cameras", type=int, default=1, help="64x64 cameras (0: state only)")
     parser.add_argument("--batch", type=int, default=16)
     parser.add_argument("--length", type=int, default=64, help="sequence length")
+    parser.add_argument("--directory", default=None, help="where the replay files go (a "
+                        "temporary directory inside it; default: the system's temp dir)")
+    parser.add_argument("--ros", action="store_true", help="also through the replay_server "
+                        "node's services over DDS (loopback)")
     args = parser.parse_args(argv)
     spec = bench_spec(cameras=args.cameras)
     print(f"replay benchmark: {args.steps:,} steps, episodes of {args.episode_length} rows, "
           f"{args.cameras} camera(s) of 64x64, state 39, action 4")
-    bench_service(spec, args.steps, args.episode_length, args.batch, args.length)
+    bench_service(spec, args.steps, args.episode_length, args.batch, args.length,
+                  args.directory)
     bench_table(spec, args.steps, args.episode_length, args.batch, args.length)
+    if args.ros:
+        bench_ros(spec, args.steps, args.episode_length, args.batch, args.length,
+                  args.directory)
 
 
 if __name__ == "__main__":
