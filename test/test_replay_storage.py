@@ -179,3 +179,22 @@ def test_leftover_temporary_files_are_removed_and_sizes_add_up(tmp_path):
     assert not list(tmp_path.rglob("*.tmp"))
     on_disk = sum(p.stat().st_size for p in (tmp_path / "episodes").iterdir())
     assert restarted.stats()["bytes_on_disk"] == service.stats()["bytes_on_disk"] == on_disk
+
+
+def test_a_smaller_capacity_at_restart_evicts_the_oldest(tmp_path, caplog):
+    service = make(tmp_path)
+    for i in range(4):
+        insert(service, episode(20, success=i == 0, marker=i), i)
+    insert(service, episode(40, marker=4), 4)
+    smaller = ReplayConfig(capacity=30, positive_capacity=100, samples_per_insert=0,
+                           min_size_to_sample=1)
+    with caplog.at_level(logging.ERROR):
+        restarted = make(tmp_path, smaller)
+    assert "exceeds the capacity" in caplog.text  # the 40-step episode leaves main
+    main = restarted.tables["main"]
+    assert [main.episode(k)["state"][0, 0] for k in main.keys()] == [3]
+    assert len(restarted.tables["positive"]) == 1  # episode 0 stays positive-only
+    names = sorted(p.name for p in (tmp_path / "episodes").iterdir())
+    assert names == ["ep-000000000000-positive.safetensors", "ep-000000000003-main.safetensors"]
+    again = make(tmp_path, smaller)
+    assert_same_contents(restarted, again)
