@@ -1,0 +1,461 @@
+"""The robot-interface node both hardware drivers subclass: a fixed-rate control loop around a
+`RobotBackend` (the arm) and a `HardwareTask` (state, goal, success, reward).
+
+Interfaces (relative names, so a namespace can hold several robots), as the sim bridge's:
+  pub  observation (myoe_msgs/Observation)   sub  action (myoe_msgs/Action)
+  pub  joint_states (sensor_msgs/JointState)  srv  reset (myoe_msgs/Reset), get_spec (GetSpec)
+  pub  camera/<name>/image_raw (rgb8)         pub  /diagnostics (diagnostic_msgs/DiagnosticArray)
+  srv  estop (std_srvs/Trigger)               srv  torque_enable (std_srvs/SetBool)
+  srv  go_to_sleep (std_srvs/Trigger)
+
+Every tick: read the joints; apply the newest action of this episode through the safety layer
+(clamp to the limits and the step limit; hold once the watchdog expires); publish the
+observation with the step advanced by one. Actions are absolute joint position targets in
+radians. The episode ends (is_last) at max_episode_steps, or on success (is_terminal).
+
+Teach mode (mode:=teach): torque off, a person moves the arm; the node publishes each
+observation and, on `action`, the recovered action of an earlier step: the joint position
+observed `teach_lookahead_steps` ticks later, as the position target (1: the next observation).
+"""
+
+from __future__ import annotations
+
+import collections
+import enum
+import threading
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.node import Node
+from sensor_msgs.msg import Image, JointState
+from std_srvs.srv import SetBool, Trigger
+
+from myoe_agent import conversions
+from myoe_agent.core.spec import RobotSpec
+from myoe_agent.hardware import messages, robot_config
+from myoe_agent.hardware.backend import HardwareTask, JointReading, RobotBackend, SerialFault
+from myoe_agent.hardware.node_params import declare_hardware_params
+from myoe_agent.hardware.safety import ActionGate, SafetyLimiter, UnsafeActionError
+from myoe_agent.nodes import qos
+from myoe_msgs.msg import Action, Observation
+from myoe_msgs.srv import GetSpec, Reset
+
+
+class Phase(enum.Enum):
+    IDLE = "idle"              # no episode yet: holding, waiting for reset
+    RUNNING = "running"        # an episode: observations at the control rate
+    DONE = "done"              # the episode ended (is_last sent): holding, waiting for reset
+    TORQUE_OFF = "torque_off"  # e-stop or torque_enable false: nothing is commanded
+    FAULT = "fault"            # the serial link failed: nothing works until a restart
+
+
+class HardwareNode(Node):
+    """Subclasses set `robot`, `config_package`, `config_file` and implement `open_backend` and
+    `make_task` (and may add parameters in `declare_robot_parameters`)."""
+
+    robot = "hardware"
+    config_package = ""
+    config_file = ""
+
+    def __init__(self, node_name: str, **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        self.p = declare_hardware_params(self)
+        self.declare_robot_parameters()
+        self.config = robot_config.load_robot_config(
+            self.p["robot_config"] or robot_config.default_config_path(
+                self.config_package, self.config_file))
+        self.limits = self.config["limits"]
+        self.period = 1.0 / self.p["control_rate_hz"]
+        self.reset_pose = robot_config.pose_or_override(self.config, "reset",
+                                                        self.p["reset_pose"])
+        self.emulator = None
+        self.backend: RobotBackend = self.open_backend()
+        self.backend.on_retry = self._log_retry
+        self.task: HardwareTask = self.make_task()
+        self.teach = self.p["mode"] == "teach"
+        self.gate = ActionGate(SafetyLimiter(self.limits, self.period, self.p["speed_scale"]),
+                               self.p["watchdog_timeout_s"])
+        self.camera = self._open_camera()
+        self.spec = self._make_spec()
+
+        self.phase = Phase.IDLE
+        self.fault_message = ""
+        self.episode_id = time.time_ns() // 1_000_000  # ms since the epoch: unique per run
+        self.step = 0
+        self.counts = collections.Counter()
+        self._errors_in_a_row = 0
+        self._rng = np.random.default_rng()
+        self._lock = threading.RLock()  # episode state: ticks vs e-stop vs reset
+        self._stop_motion = threading.Event()
+        self._teach_buffer: collections.deque[int] = collections.deque()
+        self.last_reading: JointReading = self.backend.read()
+        self.gate.start(time.monotonic(), self.last_reading.position)
+
+        control, urgent, io = (MutuallyExclusiveCallbackGroup(), MutuallyExclusiveCallbackGroup(),
+                               ReentrantCallbackGroup())
+        self.pub_obs = self.create_publisher(Observation, "observation", qos.STEPS)
+        self.pub_action = self.create_publisher(Action, "action", qos.STEPS)
+        self.pub_joints = self.create_publisher(JointState, "joint_states", 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.pub_image = (self.create_publisher(
+            Image, f"camera/{self.p['camera_name']}/image_raw", 10) if self.camera else None)
+        self.sub_action = self.create_subscription(Action, "action", self.on_action, qos.STEPS,
+                                                   callback_group=io)
+        self.srv_reset = self.create_service(Reset, "reset", self.on_reset, callback_group=control)
+        self.srv_spec = self.create_service(GetSpec, "get_spec", self.on_get_spec,
+                                            callback_group=io)
+        self.srv_estop = self.create_service(Trigger, "estop", self.on_estop,
+                                             callback_group=urgent)
+        self.srv_torque = self.create_service(SetBool, "torque_enable", self.on_torque_enable,
+                                              callback_group=urgent)
+        self.srv_sleep = self.create_service(Trigger, "go_to_sleep", self.on_go_to_sleep,
+                                             callback_group=control)
+        self.tmr_control = self.create_timer(self.period, self.on_tick, callback_group=control)
+        self.tmr_diag = self.create_timer(self.p["diagnostics_period_s"], self.publish_diagnostics,
+                                          callback_group=io)
+        if self.teach:
+            self.backend.set_torque(False)
+        self.get_logger().info(
+            f"{self.robot} on {self.backend.port}: {self.limits.size} joints "
+            f"{list(self.limits.names)}, {self.p['control_rate_hz']:g} Hz, "
+            f"{self.p['max_episode_steps']} steps per episode, mode {self.p['mode']}"
+            + (" (emulated arm)" if self.emulator else ""))
+
+    # --- what a driver provides --------------------------------------------------------------
+
+    def declare_robot_parameters(self) -> None:
+        """Declare the driver's own parameters (port, baud rate, ...)."""
+
+    def open_backend(self) -> RobotBackend:
+        raise NotImplementedError
+
+    def make_task(self) -> HardwareTask:
+        raise NotImplementedError
+
+    # --- the control loop --------------------------------------------------------------------
+
+    def on_tick(self) -> None:
+        if self.phase is Phase.FAULT:
+            return
+        with self._lock:
+            reading = self._io(self.backend.read)
+            if reading is None:
+                return
+            self.last_reading = reading
+            self.pub_joints.publish(messages.joint_state(self.limits.names, reading, self._now()))
+            if self.phase in (Phase.TORQUE_OFF, Phase.FAULT):
+                return
+            if not self.teach:
+                target = self.gate.command(reading.position, time.monotonic())
+                if self._io(self.backend.write, target) is False:
+                    return
+            self._errors_in_a_row = 0
+            if self.phase is Phase.RUNNING:
+                self._advance(reading)
+
+    def _advance(self, reading: JointReading) -> None:
+        """One step of the running episode: the observation (and, teaching, the recovered
+        actions it completes)."""
+        self.step += 1
+        success = bool(self.task.success(reading))
+        terminal = success and self.p["end_on_success"]
+        last = terminal or self.step >= self.p["max_episode_steps"]
+        if self.teach:
+            self._publish_recovered_actions(reading, last)
+        self._publish_observation(reading, success=success, last=last, terminal=terminal)
+        if last:
+            self._finish()
+
+    def _publish_observation(self, reading: JointReading, *, success: bool = False,
+                             last: bool = False, terminal: bool = False,
+                             first: bool = False) -> Observation:
+        images = {}
+        if self.camera is not None:
+            images[self.p["camera_name"]] = self._camera_image()
+        obs = {"state": self.task.state(reading), "goal": self.task.goal(), "images": images,
+               "reward": 0.0 if first else self.task.reward(reading, success),
+               "success": success, "is_first": first, "is_last": last, "is_terminal": terminal}
+        msg = conversions.make_observation(obs, episode_id=self.episode_id, step=self.step,
+                                           stamp=self._now(), frame_id=self.robot)
+        self.pub_obs.publish(msg)
+        if self.pub_image is not None and msg.images:
+            self.pub_image.publish(msg.images[0])
+        self.counts["observations"] += 1
+        return msg
+
+    def _publish_recovered_actions(self, reading: JointReading, last: bool) -> None:
+        """Teaching: the position now is the target of the step `lookahead` ticks ago (of every
+        step still open, at the episode's end)."""
+        self._teach_buffer.append(self.step - 1)
+        target = np.clip(reading.position, self.limits.lower, self.limits.upper)
+        while self._teach_buffer and (last or self._teach_buffer[0]
+                                      <= self.step - self.p["teach_lookahead_steps"]):
+            self.pub_action.publish(conversions.make_action(
+                target, episode_id=self.episode_id, step=self._teach_buffer.popleft(),
+                stamp=self._now()))
+
+    def _finish(self) -> None:
+        self.phase = Phase.DONE
+        self.counts["episodes"] += 1
+        self.gate.start(time.monotonic(), self.last_reading.position)
+
+    def _end_running_episode(self, why: str) -> None:
+        """Close a running episode with one more observation marked is_last (truncated)."""
+        with self._lock:
+            if self.phase is not Phase.RUNNING:
+                return
+            self.step += 1
+            if self.teach:
+                self._publish_recovered_actions(self.last_reading, True)
+            self._publish_observation(self.last_reading,
+                                      success=bool(self.task.success(self.last_reading)),
+                                      last=True)
+            self._finish()
+            self.get_logger().info(f"episode {self.episode_id} ended at step {self.step}: {why}")
+
+    # --- actions -----------------------------------------------------------------------------
+
+    def on_action(self, msg: Action) -> None:
+        if self.teach:
+            return  # our own recovered actions, or someone else's: the person drives
+        if self.phase is not Phase.RUNNING or msg.episode_id != self.episode_id:
+            self.counts["actions_ignored"] += 1
+            return
+        try:
+            values = conversions.action_to_array(msg, self.limits.size)
+            self.gate.accept(values, time.monotonic())
+        except (conversions.ConversionError, UnsafeActionError) as err:
+            self.counts["actions_rejected"] += 1
+            self.get_logger().error(f"action for step {msg.step} rejected, not applied: {err}",
+                                    throttle_duration_sec=1.0)
+
+    # --- services ----------------------------------------------------------------------------
+
+    def on_get_spec(self, request: GetSpec.Request, response: GetSpec.Response):
+        response.spec = conversions.spec_to_msg(self.spec)
+        return response
+
+    def on_reset(self, request: Reset.Request, response: Reset.Response):
+        refusal = self._refusal()
+        if refusal:
+            response.success, response.message = False, refusal
+            return response
+        self._end_running_episode("reset requested")
+        if request.seed >= 0:
+            self._rng = np.random.default_rng(request.seed)
+        error = self.move_to(self.reset_pose, "the reset pose")
+        if error:
+            response.success, response.message = False, error
+            return response
+        with self._lock:
+            if self.teach:
+                self._io(self.backend.set_torque, False)
+            self.task.reset(self._rng)
+            self.episode_id += 1
+            self.step = 0
+            self._teach_buffer.clear()
+            self.gate.start(time.monotonic(), self.last_reading.position)
+            self.phase = Phase.RUNNING
+            response.observation = self._publish_observation(self.last_reading, first=True)
+            self.tmr_control.reset()
+        response.success, response.message = True, f"episode {self.episode_id} started"
+        return response
+
+    def on_go_to_sleep(self, request: Trigger.Request, response: Trigger.Response):
+        refusal = self._refusal(allow_teach=True)
+        if refusal:
+            response.success, response.message = False, refusal
+            return response
+        self._end_running_episode("going to the sleep pose")
+        error = self.move_to(robot_config.pose(self.config, "sleep"), "the sleep pose")
+        response.success, response.message = not error, error or "at the sleep pose"
+        return response
+
+    def on_estop(self, request: Trigger.Request, response: Trigger.Response):
+        self.get_logger().error("E-STOP: torque off")
+        response.success, response.message = self._torque_off("e-stop")
+        return response
+
+    def on_torque_enable(self, request: SetBool.Request, response: SetBool.Response):
+        if not request.data:
+            response.success, response.message = self._torque_off("torque_enable false")
+            return response
+        if self.phase is Phase.FAULT:
+            response.success, response.message = False, self._refusal()
+            return response
+        with self._lock:
+            ok = self._io(self.backend.set_torque, True) is not False
+            if ok:
+                self._stop_motion.clear()
+                self.gate.start(time.monotonic(), self.last_reading.position)
+                self.phase = Phase.IDLE if self.phase is Phase.TORQUE_OFF else self.phase
+        response.success = ok
+        response.message = "torque on, holding" if ok else \
+            f"torque on failed: {self.fault_message}"
+        return response
+
+    def _torque_off(self, why: str) -> tuple[bool, str]:
+        self._stop_motion.set()  # a reset or sleep motion stops at its next period
+        try:
+            self.backend.set_torque(False)
+            ok, message = True, f"torque off ({why}); torque_enable true re-arms"
+        except SerialFault as err:
+            ok, message = False, f"torque off failed: {err}"
+        self._end_running_episode(why)
+        if self.phase is not Phase.FAULT:
+            self.phase = Phase.TORQUE_OFF
+        self.publish_diagnostics()
+        return ok, message
+
+    def _refusal(self, allow_teach: bool = False) -> str:
+        if self.phase is Phase.FAULT:
+            return (f"the driver is in a fault state: {self.fault_message}; fix the link and "
+                    "restart the driver")
+        if self.phase is Phase.TORQUE_OFF:
+            return "torque is off (e-stop): call torque_enable with data=true first"
+        return ""
+
+    # --- motion at safe speed ----------------------------------------------------------------
+
+    def move_to(self, pose: np.ndarray, what: str) -> str:
+        """Move to `pose` at reset_speed_rad_s; '' when there, else why not (timeout, e-stop,
+        serial fault). Blocks; the control timer shares this callback group."""
+        speed = np.minimum(self.p["reset_speed_rad_s"], self.limits.max_velocity)
+        deadline = time.monotonic() + self.p["reset_timeout_s"]
+        if self.teach:
+            self._io(self.backend.set_torque, True)
+        while True:
+            if self._stop_motion.is_set():
+                return f"moving to {what} was stopped (e-stop)"
+            with self._lock:
+                reading = self._io(self.backend.read)
+                if reading is None:
+                    return f"moving to {what} failed: {self.fault_message}"
+                self.last_reading = reading
+                self.pub_joints.publish(messages.joint_state(self.limits.names, reading,
+                                                             self._now()))
+                error = pose - reading.position
+                if np.abs(error).max() <= self.p["reset_tolerance_rad"]:
+                    self.gate.start(time.monotonic(), pose)
+                    return ""
+                if time.monotonic() > deadline:
+                    worst = int(np.abs(error).argmax())
+                    return (f"{what} not reached within {self.p['reset_timeout_s']:g} s: "
+                            f"{self.limits.names[worst]} is {error[worst]:+.3f} rad away "
+                            "(blocked, or reset_speed_rad_s too low?)")
+                target, _ = self.gate.limiter.enforce(pose, reading.position, speed * self.period)
+                if self._io(self.backend.write, target) is False:
+                    return f"moving to {what} failed: {self.fault_message}"
+            time.sleep(self.period)
+
+    # --- serial errors, diagnostics, shutdown -------------------------------------------------
+
+    def _io(self, call, *args):
+        """Run one backend call; a SerialFault is logged with its servo, counted, published as
+        a diagnostic, and after a lost link or too many in a row puts the node in FAULT.
+        Returns the call's result, or None/False after a fault."""
+        try:
+            result = call(*args)
+        except SerialFault as err:
+            self.counts["serial_errors"] += 1
+            self._errors_in_a_row += 1
+            where = f"servo {err.servo_id}" if err.servo_id is not None else self.backend.port
+            self.get_logger().error(f"serial error ({where}): {err}", throttle_duration_sec=1.0)
+            self.fault_message = str(err)
+            if err.link_lost or self._errors_in_a_row >= self.p["max_consecutive_errors"]:
+                self._enter_fault(err)
+            self.publish_diagnostics()
+            return None if call is self.backend.read else False
+        return True if result is None else result
+
+    def _enter_fault(self, err: SerialFault) -> None:
+        if self.phase is Phase.FAULT:
+            return
+        self._end_running_episode(f"serial fault: {err}")
+        self.phase = Phase.FAULT
+        self._stop_motion.set()
+        self.get_logger().error(
+            f"FAULT on {self.backend.port}: {err}. Commands stopped; the arm holds its last "
+            "target if it still has power. Check the USB cable, the adapter and the arm's power "
+            "supply, then restart the driver.")
+        try:  # a partly working bus still takes the hold
+            self.backend.write(self.last_reading.position)
+        except SerialFault:
+            pass
+
+    def _log_retry(self, text: str) -> None:
+        self.get_logger().warn(text, throttle_duration_sec=1.0)
+
+    def publish_diagnostics(self) -> None:
+        level, message = {Phase.FAULT: ("error", self.fault_message),
+                          Phase.TORQUE_OFF: ("warn", "torque off (e-stop)")}.get(
+            self.phase, ("ok", self.phase.value))
+        arm_level, arm_message = self.backend.health()
+        if level == "ok" and arm_level != "ok":
+            level, message = arm_level, arm_message
+        elif level == "ok" and self._errors_in_a_row:
+            level, message = "warn", f"serial errors: {self.fault_message}"
+        elif level == "ok" and self.phase is Phase.RUNNING and self.gate.holding:
+            message = "running, holding (no fresh action)"
+        values = dict(self.backend.info())
+        for extra in ({"phase": self.phase.value, "episode_id": self.episode_id,
+                       "step": self.step}, self.counts, self.gate.counts, self.backend.stats):
+            values.update(extra)
+        self.pub_diag.publish(messages.diagnostic(
+            f"{self.get_fully_qualified_name()}: {self.robot}", level, message,
+            self.backend.port, values, self._now()))
+
+    def destroy_node(self) -> None:
+        """Clean stop: end the episode, hold, then what shutdown_mode says; close the port."""
+        if getattr(self, "backend", None) is not None:
+            self._end_running_episode("shutdown")
+            mode = self.p["shutdown_mode"]
+            if self.phase not in (Phase.FAULT, Phase.TORQUE_OFF) and not self.teach:
+                if mode == "sleep":
+                    error = self.move_to(robot_config.pose(self.config, "sleep"), "the sleep pose")
+                    if error:
+                        self.get_logger().error(f"shutdown: {error}")
+                if mode in ("sleep", "torque_off"):
+                    self._io(self.backend.set_torque, False)
+            self.backend.close()
+        if self.camera is not None:
+            self.camera.close()
+        if self.emulator is not None:
+            self.emulator.close()
+        super().destroy_node()
+
+    # --- helpers -----------------------------------------------------------------------------
+
+    def _now(self):
+        return self.get_clock().now().to_msg()
+
+    def _open_camera(self):
+        if not self.p["camera_device"]:
+            return None
+        from myoe_agent.hardware.camera import Camera
+
+        return Camera(self.p["camera_device"], self.p["image_height"], self.p["image_width"],
+                      fps=self.p["camera_fps"], loop=self.p["camera_loop"])
+
+    def _camera_image(self) -> np.ndarray:
+        from myoe_agent.hardware.camera import CameraError
+
+        try:
+            return self.camera.latest(timeout=1.0)
+        except CameraError as err:
+            self.get_logger().error(f"{err}; sending a black image", throttle_duration_sec=2.0)
+            return np.zeros((self.p["image_height"], self.p["image_width"], 3), np.uint8)
+
+    def _make_spec(self) -> RobotSpec:
+        lower, upper = tuple(self.limits.lower.tolist()), tuple(self.limits.upper.tolist())
+        return RobotSpec(
+            robot=self.robot, task=self.task.name, goal_description=self.task.goal_description,
+            state_dim=len(self.task.state_names), state_names=self.task.state_names,
+            camera_names=(self.p["camera_name"],) if self.camera else (),
+            image_height=self.p["image_height"], image_width=self.p["image_width"],
+            goal_dim=self.task.goal_dim, action_dim=self.limits.size, action_low=lower,
+            action_high=upper, control_rate_hz=self.p["control_rate_hz"],
+            max_episode_steps=self.p["max_episode_steps"], joint_names=self.limits.names,
+            joint_lower=lower, joint_upper=upper)
