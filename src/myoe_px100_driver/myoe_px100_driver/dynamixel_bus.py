@@ -1,0 +1,189 @@
+"""A Dynamixel Protocol 2.0 bus through dynamixel-sdk: ping, read, write, group sync read and
+write, reboot; every transaction retried a bounded number of times and every failure named by
+servo ID. ROS-free.
+
+dynamixel-sdk 4.1.0's `Protocol2PacketHandler.txPacket` calls `addStuffing` but ignores its
+result, so a packet whose payload holds FF FF FD goes out unstuffed and a servo reads a header
+there. `StuffingPacketHandler` transmits the stuffed packet instead.
+"""
+
+from __future__ import annotations
+
+import termios
+import threading
+
+import dynamixel_sdk as sdk
+import serial
+from dynamixel_sdk import protocol2_packet_handler as p2
+from myoe_agent.hardware.backend import SerialFault
+
+CAUSES = ("check that the arm's power supply is on (12 V), that the baud rate matches the "
+          "servos' (PincherX-100: 1000000), that the U2D2 adapter is plugged in and is the port "
+          "given, and that no other program holds the port")
+
+
+class DynamixelError(SerialFault):
+    """A bus transaction failed after its retries (servo_id names the servo when known)."""
+
+
+class StuffingPacketHandler(p2.Protocol2PacketHandler):
+    """Protocol 2.0 packet handler that transmits the byte-stuffed packet (see module doc)."""
+
+    def txPacket(self, port, txpacket):  # noqa: N802 (the SDK's name)
+        if port.is_using:
+            return sdk.COMM_PORT_BUSY
+        port.is_using = True
+        txpacket[:] = self.addStuffing(list(txpacket))
+        total = sdk.DXL_MAKEWORD(txpacket[p2.PKT_LENGTH_L], txpacket[p2.PKT_LENGTH_H]) + 7
+        if total > p2.TXPACKET_MAX_LEN:
+            port.is_using = False
+            return sdk.COMM_TX_ERROR
+        txpacket[0:4] = [0xFF, 0xFF, 0xFD, 0x00]
+        crc = self.updateCRC(0, txpacket, total - 2)
+        txpacket[total - 2], txpacket[total - 1] = sdk.DXL_LOBYTE(crc), sdk.DXL_HIBYTE(crc)
+        port.clearPort()
+        if port.writePort(bytes(txpacket[:total])) != total:
+            port.is_using = False
+            return sdk.COMM_TX_FAIL
+        return sdk.COMM_SUCCESS
+
+
+class DynamixelBus:
+    """One serial port with servos on it. Methods raise DynamixelError."""
+
+    def __init__(self, port: str, baud_rate: int = 1_000_000, retries: int = 3,
+                 packet_handler: p2.Protocol2PacketHandler | None = None) -> None:
+        if retries < 0:
+            raise ValueError(f"retries must not be negative, got {retries}")
+        self.port_name, self.baud_rate, self.retries = port, int(baud_rate), retries
+        self.port = sdk.PortHandler(port)
+        self.ph = packet_handler or StuffingPacketHandler()
+        self.lock = threading.RLock()
+        self.stats = {"transactions": 0, "retries": 0, "errors": 0, "hardware_alerts": 0}
+        self.alerts: set[int] = set()  # servos whose status carries the hardware-error bit
+        self.low_latency = False
+        self.on_retry = None
+
+    def open(self) -> None:
+        if self.port.getCFlagBaud(self.baud_rate) <= 0:
+            raise ValueError(f"baud rate {self.baud_rate} is not one dynamixel-sdk can set")
+        try:
+            self.port.setBaudRate(self.baud_rate)  # opens the port at this rate
+        except (serial.SerialException, OSError) as err:
+            raise DynamixelError(f"cannot open {self.port_name}: {err} ({CAUSES}; on Linux the "
+                                 "user needs the 'dialout' group)", link_lost=True) from None
+        try:  # FTDI adapters answer 16 ms late without it; pseudo-terminals refuse the ioctl
+            self.port.ser.set_low_latency_mode(True)
+            self.low_latency = True
+        except (ValueError, OSError, AttributeError):
+            self.low_latency = False
+
+    def close(self) -> None:
+        with self.lock:
+            if self.port.is_open:
+                try:
+                    self.port.closePort()
+                except (serial.SerialException, OSError, termios.error):
+                    pass
+
+    # --- transactions ------------------------------------------------------------------------
+
+    def _run(self, what: str, servo_id: int | None, call):
+        """Run `call()` -> (value, comm result, status error) with retries."""
+        with self.lock:
+            for attempt in range(self.retries + 1):
+                self.stats["transactions"] += 1
+                try:
+                    value, result, error = call()
+                except (serial.SerialException, OSError, termios.error, TypeError) as err:
+                    self.stats["errors"] += 1
+                    raise DynamixelError(f"{what}: serial link to {self.port_name} lost ({err})",
+                                         servo_id, link_lost=True) from None
+                if result == sdk.COMM_SUCCESS:
+                    self._note_status(servo_id, error, what)
+                    return value
+                text = self.ph.getTxRxResult(result)
+                if attempt < self.retries:
+                    self.stats["retries"] += 1
+                    if self.on_retry is not None:
+                        self.on_retry(f"{what}: {text} (servo {servo_id}); retry {attempt + 1}"
+                                      f"/{self.retries}")
+            self.stats["errors"] += 1
+            raise DynamixelError(f"{what}: {text} after {self.retries + 1} tries", servo_id)
+
+    def _note_status(self, servo_id: int | None, error: int, what: str) -> None:
+        if servo_id is None:
+            return
+        if error & p2.ERRBIT_ALERT:
+            self.stats["hardware_alerts"] += 1
+            self.alerts.add(servo_id)
+        elif servo_id in self.alerts and error == 0:
+            self.alerts.discard(servo_id)
+        if error & ~p2.ERRBIT_ALERT:
+            self.stats["errors"] += 1
+            raise DynamixelError(f"{what}: servo {servo_id} refused: "
+                                 f"{self.ph.getRxPacketError(error)}", servo_id)
+
+    def ping(self, servo_id: int) -> int:
+        """The servo's model number."""
+        return self._run(f"ping of servo {servo_id}", servo_id,
+                         lambda: self.ph.ping(self.port, servo_id))
+
+    def missing(self, servo_ids: list[int]) -> list[int]:
+        """The IDs that do not answer a ping (each with its retries)."""
+        absent = []
+        for servo_id in servo_ids:
+            try:
+                self.ping(servo_id)
+            except DynamixelError as err:
+                if err.link_lost:
+                    raise
+                absent.append(servo_id)
+        return absent
+
+    def read(self, servo_id: int, address: int, size: int) -> int:
+        calls = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx, 4: self.ph.read4ByteTxRx}
+        return self._run(f"read of {size} bytes at {address} from servo {servo_id}", servo_id,
+                         lambda: calls[size](self.port, servo_id, address))
+
+    def write(self, servo_id: int, address: int, size: int, value: int) -> None:
+        calls = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx,
+                 4: self.ph.write4ByteTxRx}
+        value = int(value) & ((1 << 8 * size) - 1)
+        self._run(f"write of {value} at {address} to servo {servo_id}", servo_id,
+                  lambda: (None, *calls[size](self.port, servo_id, address, value)))
+
+    def reboot(self, servo_id: int) -> None:
+        self._run(f"reboot of servo {servo_id}", servo_id,
+                  lambda: (None, *self.ph.reboot(self.port, servo_id)))
+
+    def sync_read(self, address: int, size: int, servo_ids: list[int]) -> dict[int, bytes]:
+        """One group sync read; on failure the servos that do not answer a ping are named."""
+        group = sdk.GroupSyncRead(self.port, self.ph, address, size)
+        for servo_id in servo_ids:
+            group.addParam(servo_id)
+
+        def call():
+            result = group.txRxPacket()
+            data = {i: bytes(group.data_dict[i]) for i in servo_ids} \
+                if result == sdk.COMM_SUCCESS else {}
+            return data, result, 0
+
+        try:
+            return self._run(f"sync read of {size} bytes at {address}", None, call)
+        except DynamixelError as err:
+            if err.link_lost:
+                raise
+            absent = self.missing(servo_ids)
+            if absent:
+                raise DynamixelError(f"servo(s) {absent} do not answer ({CAUSES})",
+                                     absent[0]) from None
+            raise
+
+    def sync_write(self, address: int, size: int, values: dict[int, int]) -> None:
+        group = sdk.GroupSyncWrite(self.port, self.ph, address, size)
+        for servo_id, value in values.items():
+            group.addParam(servo_id, list((int(value) & ((1 << 8 * size) - 1)).to_bytes(
+                size, "little")))
+        self._run(f"sync write of {size} bytes at {address}", None,
+                  lambda: (None, group.txPacket(), 0))

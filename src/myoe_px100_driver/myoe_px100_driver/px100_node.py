@@ -1,0 +1,108 @@
+"""px100_driver: the Trossen PincherX-100 behind the robot interface (see
+`myoe_agent.hardware.hardware_node` for the shared topics and services), for block picking.
+
+Beyond the shared interface:
+  sub  task_success (std_msgs/Bool)           success of this episode, from a person
+                                              (`success_key`) or a detector node
+  srv  reboot_servo (myoe_msgs/RebootServo)   reboot one servo (clears overload and other
+                                              hardware errors)
+
+  ./myoe run myoe_px100_driver px100_driver --ros-args -p emulate:=true
+"""
+
+from __future__ import annotations
+
+import rclpy
+from myoe_agent.hardware.backend import SerialFault
+from myoe_agent.hardware.hardware_node import HardwareNode
+from myoe_agent.nodes import params, qos
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from std_msgs.msg import Bool
+
+from myoe_msgs.srv import RebootServo
+from myoe_px100_driver.emulator import DynamixelBusEmulator
+from myoe_px100_driver.pick_task import BlockPickingTask
+from myoe_px100_driver.px100_arm import Px100Arm
+
+
+class Px100Node(HardwareNode):
+    """The PincherX-100 driver node."""
+
+    robot = "px100"
+    config_package = "myoe_px100_driver"
+    config_file = "px100.yaml"
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("px100_driver", **kwargs)
+        self.sub_success = self.create_subscription(Bool, "task_success", self.on_success,
+                                                    qos.STEPS)
+        self.srv_reboot = self.create_service(RebootServo, "reboot_servo", self.on_reboot,
+                                              callback_group=MutuallyExclusiveCallbackGroup())
+
+    def declare_robot_parameters(self) -> None:
+        self.port = params.declare(self, "port", "", "serial port of the U2D2 (empty: the "
+                                   "config's, /dev/ttyDXL)")
+        self.baud_rate = params.declare(self, "baud_rate", 0, "bus baud rate (0: the config's, "
+                                        "1000000)")
+        self.retries = params.declare(self, "serial_retries", 3, "retries of a failed bus "
+                                      "transaction before it counts as an error")
+        self.task_name = params.declare(self, "task", "block_picking", "task name in the spec")
+
+    def open_backend(self) -> Px100Arm:
+        port = self.port or self.config.get("port", "/dev/ttyDXL")
+        if self.p["emulate"]:
+            self.emulator = self._start_emulator()
+            port = self.emulator.port
+        arm = Px100Arm(self.config, port, self.baud_rate or self.config.get("baud_rate",
+                                                                             1_000_000),
+                       retries=self.retries)
+        arm.on_retry = self._log_retry
+        arm.connect()
+        return arm
+
+    def _start_emulator(self) -> DynamixelBusEmulator:
+        start = self.config["poses"].get("sleep", [0.0] * self.limits.size)
+        ids = [int(j["id"]) for j in self.config["joints"]]
+        stops = {i: (lo - 0.05, hi + 0.05)
+                 for i, lo, hi in zip(ids, self.limits.lower, self.limits.upper)}
+        return DynamixelBusEmulator(dict(zip(ids, start)), stops=stops)
+
+    def make_task(self) -> BlockPickingTask:
+        return BlockPickingTask(self.limits.names, self.task_name)
+
+    def on_success(self, msg: Bool) -> None:
+        self.task.signal(msg.data)
+        self.get_logger().info(f"task_success: {msg.data}")
+
+    def on_reboot(self, request: RebootServo.Request, response: RebootServo.Response):
+        try:
+            self.backend.reboot(int(request.servo_id))
+            response.success, response.message = True, f"servo {request.servo_id} rebooted"
+        except (SerialFault, ValueError) as err:
+            response.success, response.message = False, str(err)
+        self.get_logger().info(response.message)
+        self.publish_diagnostics()
+        return response
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = Px100Node()
+        executor = MultiThreadedExecutor(num_threads=3)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (SerialFault, ValueError) as err:
+        print(f"px100_driver: {err}", flush=True)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
