@@ -191,11 +191,11 @@ class Recorder:
             self.incomplete_episodes += 1
 
     def progress(self) -> str:
-        """One line: episodes, the current step, steps, size, rate."""
+        """One line: episodes, the current step, observations recorded, size, rate."""
         elapsed = max(time.monotonic() - self.started, 1e-9)
         cur = self.current
         now = f"episode {cur.episode_id} step {cur.last_step}" if cur else "between episodes"
         target = f"/{self.options.max_episodes}" if self.options.max_episodes else ""
         return (f"{self.complete_episodes}{target} episodes ({self.incomplete_episodes} "
-                f"incomplete), {now}, {self.steps} steps, "
-                f"{self.writer.bytes_written / 1e6:.1f} MB, {self.steps / elapsed:.0f} steps/s")
+                f"incomplete), {now}, {self.steps} observations, "
+                f"{self.writer.bytes_written / 1e6:.1f} MB, {self.steps / elapsed:.0f} obs/s")

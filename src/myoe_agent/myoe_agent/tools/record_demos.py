@@ -1,0 +1,184 @@
+"""Record expert demonstrations in simulation with one command: starts the sim bridge, the
+recorder and the scripted expert as processes (in a namespace of their own), waits until the
+recorder has the episodes, stops the others and prints what the bag holds.
+
+  ./myoe run myoe_agent record_demos --robot metaworld --task button-press-v3 --episodes 5 \\
+      --seed 0 --cameras corner2 --steps-after-success 10
+  -> bags/metaworld/button-press-v3/ (a rosbag2 MCAP bag; see docs/demos.md)
+
+The recorder ends each episode `--steps-after-success` steps after the expert first succeeds
+(short demos, small bags) and keeps only complete episodes; the expert gets `--extra-episodes`
+more episodes than needed so a lost message never leaves the bag short.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from myoe_agent.bags import metadata as md
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="record_demos", description=__doc__.split("\n")[0])
+    parser.add_argument("--robot", required=True, help="metaworld, robosuite, kitchen, ...")
+    parser.add_argument("--task", required=True, help="e.g. button-press-v3, Lift, microwave")
+    parser.add_argument("--episodes", type=int, default=5, help="complete episodes to record")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the simulator and expert")
+    parser.add_argument("--noise", type=float, default=0.0, help="std of Gaussian noise on the "
+                        "expert's actions (imperfect demos)")
+    parser.add_argument("--cameras", default="", help="comma-separated cameras (empty: state)")
+    parser.add_argument("--image-size", type=int, default=64)
+    parser.add_argument("--max-episode-steps", type=int, default=0, help="0: the task's default")
+    parser.add_argument("--steps-after-success", type=int, default=10, help="-1: record whole "
+                        "episodes")
+    parser.add_argument("--extra-episodes", type=int, default=3)
+    parser.add_argument("--out", type=Path, help="bag folder (default bags/<robot>/<task>)")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing bag")
+    parser.add_argument("--timeout", type=float, default=1800.0, help="give up after seconds")
+    parser.add_argument("--bridge-param", action="append", default=[], metavar="K:=V",
+                        help="extra sim_bridge parameter")
+    parser.add_argument("--expert-param", action="append", default=[], metavar="K:=V",
+                        help="extra scripted_expert parameter")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error("--episodes must be at least 1")
+    return args
+
+
+def default_out(robot: str, task: str) -> Path:
+    return Path(os.environ.get("MYOE_ROOT", ".")) / "bags" / robot / task
+
+
+def prepare_out(out: Path, overwrite: bool) -> None:
+    """Refuse to touch an existing folder unless asked, and then only if it is a bag."""
+    if not out.exists() or not any(out.iterdir()):
+        return
+    if not overwrite:
+        raise SystemExit(f"record_demos: {out} exists; pass --overwrite to replace it")
+    if not (out / "metadata.yaml").exists():
+        raise SystemExit(f"record_demos: {out} is not a bag folder (no metadata.yaml); "
+                         f"not removing it")
+    shutil.rmtree(out)
+
+
+def ros_process(package: str, exe: str, namespace: str, params: list[str]) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "myoe_agent.tools.ros2_run", package, exe, "--ros-args",
+           "-r", f"__ns:={namespace}"]
+    for param in params:
+        cmd += ["-p", param]
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    print(f"[record_demos] starting {package} {exe}", flush=True)
+    return subprocess.Popen(cmd, env=env, start_new_session=True)
+
+
+def bridge_params(args: argparse.Namespace) -> list[str]:
+    params = [f"robot:={args.robot}", f"task:={args.task}", f"seed:={args.seed}",
+              f"image_size:={args.image_size}"]
+    cameras = [c for c in args.cameras.split(",") if c]
+    if cameras:
+        params.append(f"cameras:=[{','.join(cameras)}]")
+    if args.max_episode_steps:
+        params.append(f"max_episode_steps:={args.max_episode_steps}")
+    return params + args.bridge_param
+
+
+def expert_params(args: argparse.Namespace) -> list[str]:
+    return [f"robot:={args.robot}", f"task:={args.task}", f"seed:={args.seed}",
+            f"episodes:={args.episodes + args.extra_episodes}",
+            f"noise_std:={args.noise}"] + args.expert_param
+
+
+def recorder_params(args: argparse.Namespace, out: Path) -> list[str]:
+    return [f"output:={out}", f"max_episodes:={args.episodes}",
+            f"steps_after_success:={args.steps_after_success}", "keep_incomplete:=false"]
+
+
+def stop(proc: subprocess.Popen, name: str, grace: float = 10.0) -> None:
+    """SIGINT (a clean ROS shutdown), then SIGKILL after `grace` seconds."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=grace)
+        except subprocess.TimeoutExpired:
+            print(f"[record_demos] {name} did not stop; killing it", flush=True)
+            proc.kill()
+            proc.wait()
+
+
+def wait_for(condition, timeout: float, what: str, procs: dict[str, subprocess.Popen]) -> None:
+    """Poll until condition() holds; fail if it times out or a process dies first."""
+    end = time.monotonic() + timeout
+    while not condition():
+        dead = {n: p.returncode for n, p in procs.items() if p.poll() is not None}
+        if dead:
+            raise RuntimeError(f"{', '.join(dead)} exited ({dead}) while waiting for {what}")
+        if time.monotonic() > end:
+            raise RuntimeError(f"timed out after {timeout:.0f} s waiting for {what}")
+        time.sleep(0.2)
+
+
+def run(args: argparse.Namespace, out: Path) -> None:
+    namespace = f"/record_demos_{os.getpid()}"
+    procs: dict[str, subprocess.Popen] = {}
+    try:
+        procs["sim_bridge"] = ros_process("myoe_sim_bridge", "sim_bridge", namespace,
+                                          bridge_params(args))
+        procs["record_demo"] = ros_process("myoe_agent", "record_demo", namespace,
+                                           recorder_params(args, out))
+        wait_for(lambda: (out / "metadata.yaml").exists(), 300, "the recorder to open the bag",
+                 procs)
+        time.sleep(1.0)  # let the recorder's subscriptions match before the expert starts
+        procs["scripted_expert"] = ros_process("myoe_sim_bridge", "scripted_expert", namespace,
+                                               expert_params(args))
+        recorder = procs.pop("record_demo")
+        wait_for(lambda: recorder.poll() is not None, args.timeout,
+                 f"{args.episodes} recorded episodes", procs)
+        if recorder.returncode != 0:
+            raise RuntimeError(f"record_demo exited with status {recorder.returncode}")
+    finally:
+        for name, proc in reversed(list(procs.items())):
+            stop(proc, name)
+
+
+def describe(out: Path) -> str:
+    info = md.read_metadata(out)
+    episodes = md.custom_json(info.get("custom_data"), md.KEY_EPISODES) or []
+    size = sum(f.stat().st_size for f in out.glob("*.mcap")) / 1e6
+    lines = [f"{out}: {len(episodes)} episodes, {info['message_count']} messages, {size:.1f} MB"]
+    lines += [f"  {e['file']}: {e['observations']} observations, success {e['success']}, "
+              f"end {e['end']}, {e['bytes'] / 1e6:.2f} MB" for e in episodes]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    out = (args.out or default_out(args.robot, args.task)).resolve()
+    prepare_out(out, args.overwrite)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    started = time.monotonic()
+    try:
+        run(args, out)
+    except (RuntimeError, KeyboardInterrupt) as err:
+        print(f"record_demos: failed: {err or 'interrupted'}", file=sys.stderr)
+        return 1
+    info = md.read_metadata(out)
+    episodes = md.custom_json(info.get("custom_data"), md.KEY_EPISODES) or []
+    complete = sum(bool(e["complete"]) for e in episodes)
+    print(describe(out))
+    print(f"[record_demos] {complete}/{args.episodes} complete episodes in "
+          f"{time.monotonic() - started:.0f} s; settings "
+          f"{json.dumps({'seed': args.seed, 'noise': args.noise, 'cameras': args.cameras})}")
+    return 0 if complete >= args.episodes else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
