@@ -130,36 +130,44 @@ def bench_sampling(table: Table, batch: int, seq: int, what: str, seconds: float
           f"{_rate(count * batch * seq, took):,.0f} steps/s")
 
 
-def bench_ros(spec: RobotSpec, steps: int, length: int, batch: int, seq: int,
-              parent: str | None = None, samples: int = 20) -> None:
-    """The same through the node: InsertChunk and Sample calls over DDS on loopback."""
+def _serve_in_thread(spec: RobotSpec, directory: str, capacity: int):
+    """A replay_server node on `directory` spun by its own executor in a thread."""
     import json
     import threading
 
-    import rclpy
-    from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+    from rclpy.executors import MultiThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from myoe_agent import conversions
     from myoe_agent.nodes.replay_server import ReplayServerNode
+
+    spec_file = f"{directory}/spec.json"
+    with open(spec_file, "w") as f:
+        json.dump(spec.to_dict(), f)
+    overrides = [Parameter("directory", value=f"{directory}/replay"),
+                 Parameter("spec_file", value=spec_file),
+                 Parameter("samples_per_insert", value=0.0),
+                 Parameter("capacity", value=capacity)]
+    server = ReplayServerNode(parameter_overrides=overrides)
+    executor = MultiThreadedExecutor(num_threads=4)
+    executor.add_node(server)
+    threading.Thread(target=executor.spin, daemon=True).start()
+    return server, executor
+
+
+def bench_ros(spec: RobotSpec, steps: int, length: int, batch: int, seq: int,
+              parent: str | None = None, samples: int = 20) -> None:
+    """The same through the node: InsertChunk and Sample calls over DDS on loopback."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from myoe_agent import conversions
     from myoe_msgs.srv import InsertChunk, Sample
 
-    rng = np.random.default_rng(3)
-    episode = synthetic_episode(spec, length, rng, success_at=length // 2)
+    episode = synthetic_episode(spec, length, np.random.default_rng(3), success_at=length // 2)
     count = max(1, steps // length)
     rclpy.init()
     with tempfile.TemporaryDirectory(prefix="myoe-bench-replay-", dir=parent) as directory:
-        spec_file = f"{directory}/spec.json"
-        with open(spec_file, "w") as f:
-            json.dump(spec.to_dict(), f)
-        overrides = [Parameter("directory", value=f"{directory}/replay"),
-                     Parameter("spec_file", value=spec_file),
-                     Parameter("samples_per_insert", value=0.0),
-                     Parameter("capacity", value=steps + length)]
-        server = ReplayServerNode(parameter_overrides=overrides)
-        server_exec = MultiThreadedExecutor(num_threads=4)
-        server_exec.add_node(server)
-        threading.Thread(target=server_exec.spin, daemon=True).start()
+        server, server_executor = _serve_in_thread(spec, directory, steps + length)
         client = rclpy.create_node("bench_replay_client")
         executor = SingleThreadedExecutor()
         executor.add_node(client)
@@ -190,7 +198,7 @@ def bench_ros(spec: RobotSpec, steps: int, length: int, batch: int, seq: int,
         took = time.perf_counter() - start
         print(f"sample {batch}x{seq} over DDS (decoded): {_rate(samples, took):,.1f} "
               f"batches/s = {_rate(samples * batch * seq, took):,.0f} steps/s")
-        server_exec.shutdown()
+        server_executor.shutdown()
         server.destroy_node()
         client.destroy_node()
     rclpy.try_shutdown()
