@@ -226,3 +226,41 @@ def test_unusable_demos_stop_the_server_with_their_name(tmp_path):
     save_episode(tmp_path / "wrong.safetensors", wrong)
     with pytest.raises(ReplayError, match="does not fit the robot"):
         make(tmp_path, demos=[str(tmp_path / "wrong.safetensors")])
+
+
+def test_concurrent_inserts_and_samples_stay_consistent(tmp_path):
+    config = ReplayConfig(capacity=200, samples_per_insert=4, min_size_to_sample=1,
+                          error_buffer=16)
+    service = make(tmp_path, config)
+    errors, done = [], threading.Event()
+
+    def actor(source):
+        try:
+            for i in range(15):
+                for chunk in chunks_of(episode(9, success_at=4 if i % 3 else None, seed=i),
+                                       source, i, chunk_length=4):
+                    assert service.insert(chunk).accepted
+        except Exception as err:  # noqa: BLE001 - reported by the test below
+            errors.append(err)
+
+    def learner():
+        while not done.is_set():
+            for table in ("main", "positive"):
+                answer = service.sample(table, 2, 4, timeout_s=0.01)
+                if answer.ready:
+                    assert answer.sequences.columns["reward"].shape == (2, 4)
+
+    actors = [threading.Thread(target=actor, args=(f"a{i}",)) for i in range(2)]
+    learners = [threading.Thread(target=learner) for _ in range(2)]
+    for thread in actors + learners:
+        thread.start()
+    for thread in actors:
+        thread.join(30)
+    done.set()
+    for thread in learners:
+        thread.join(30)
+    assert not errors
+    stats = service.stats()
+    assert stats["inserted_episodes"] == 30 and stats["inserts"] == 90
+    assert stats["steps"] == 198 and stats["sampled_steps"] <= 4 * 270 + 16
+    assert stats["samples"] > 0 and stats["pending_episodes"] == 0
