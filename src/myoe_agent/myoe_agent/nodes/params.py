@@ -15,9 +15,19 @@ from myoe_msgs.srv import GetSpec
 
 
 def declare(node: Node, name: str, default: Any, description: str, read_only: bool = True):
-    """Declare one parameter with a description and return its value."""
-    descriptor = ParameterDescriptor(description=description, read_only=read_only)
-    return node.declare_parameter(name, default, descriptor).value
+    """Declare one parameter with a description and return its value, of the default's type.
+
+    A whole number given for a float parameter (`rate: 30` in a YAML) is taken as a float,
+    where plain rclpy would refuse it; any other type mismatch is a ValueError naming it."""
+    descriptor = ParameterDescriptor(description=description, read_only=read_only,
+                                     dynamic_typing=True)
+    value = node.declare_parameter(name, default, descriptor).value
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if type(value) is not type(default):
+        raise ValueError(f"parameter {name!r} must be of type {type(default).__name__} (like "
+                         f"{default!r}), got {value!r}")
+    return value
 
 
 def declare_agent_params(node: Node) -> dict[str, Any]:
