@@ -8,11 +8,11 @@ cheap renderer, and the RobotSpec.
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import mujoco
 import numpy as np
-
 from myoe_agent.core.env_api import Obs
 from myoe_agent.core.spec import RobotSpec
 

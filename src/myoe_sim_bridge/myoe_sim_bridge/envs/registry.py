@@ -10,7 +10,8 @@ or option raises ValueError naming the valid ones.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from myoe_agent.core.env_api import SimEnv
 

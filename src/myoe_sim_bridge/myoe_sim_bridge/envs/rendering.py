@@ -10,7 +10,7 @@ cameras) renders rotated by 180 degrees; such a camera's frames are turned back 
 from __future__ import annotations
 
 import dataclasses
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import mujoco
 import numpy as np

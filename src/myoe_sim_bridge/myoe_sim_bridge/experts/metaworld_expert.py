@@ -11,7 +11,6 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-
 from myoe_agent.core.env_api import Obs, SimEnv
 
 STATE_DIM = 39
