@@ -8,17 +8,18 @@ from collections.abc import Callable
 import pytest
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 
 
 class RosHarness:
     """One rclpy context with an in-process executor; nodes added here are spun together."""
 
-    def __init__(self) -> None:
+    def __init__(self, threads: int = 1) -> None:
         self.context = Context()
         rclpy.init(context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context) if threads == 1 else \
+            MultiThreadedExecutor(num_threads=threads, context=self.context)
         self.nodes: list[Node] = []
 
     def node(self, name: str, **kwargs) -> Node:
@@ -67,6 +68,17 @@ class RosHarness:
 def ros():
     """A fresh rclpy context and executor for one test; everything is torn down after it."""
     harness = RosHarness()
+    try:
+        yield harness
+    finally:
+        harness.shutdown()
+
+
+@pytest.fixture
+def ros_mt():
+    """Like `ros`, with a multi-threaded executor: for graphs whose nodes wait in callbacks
+    (a replay sample waiting for inserts) while other callbacks must still run."""
+    harness = RosHarness(threads=4)
     try:
         yield harness
     finally:

@@ -1,0 +1,244 @@
+"""The evaluation protocol of the paper, through the ROS graph.
+
+  ./myoe run myoe_agent evaluate --task drawer-close-v3 --agent dreamer_bc --seed 1 \
+      --env-steps 30000 --run-dir runs/sweep/drawer-close-v3/dreamer_bc/seed1
+
+For one task, agent and seed: prepare the expert episodes, train through the learning graph
+(sim bridge, actor, replay server, learner as processes) until the budget (training env steps
+and/or wall-clock minutes) is spent, with an evaluation round of deterministic episodes after
+every `eval_interval` training episodes. Every episode's success and return go to results.csv;
+run.json holds the config, package versions and the git commit, and the headline figure:
+the success rate over the last N evaluation (non-learning) episodes (N = 100 as in the paper,
+20 for the real-robot setting).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+import time
+from importlib import metadata
+from pathlib import Path
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from myoe_agent.core.metrics_log import format_duration
+from myoe_agent.nodes import qos
+from myoe_agent.tools import episode_log, launch
+from myoe_agent.tools.expert_demos import prepare_demos
+from myoe_msgs.msg import EpisodeResult
+
+VERSIONED = ("torch", "numpy", "mujoco", "metaworld", "robosuite", "gymnasium-robotics",
+             "ros-jazzy-rclpy", "safetensors", "rosbags")
+
+
+@dataclasses.dataclass
+class Protocol:
+    robot: str = "metaworld"
+    task: str = "button-press-v3"
+    agent: str = "myoe"
+    preset: str = "cpu"
+    device: str = "cpu"
+    seed: int = 0
+    env_steps: int = 0           # training env-step budget (0: none)
+    minutes: float = 0.0         # wall-clock budget (0: none)
+    episode_steps: int = 150     # episode length
+    cameras: tuple[str, ...] = ()
+    eval_interval: int = 5       # train episodes between evaluation rounds
+    eval_episodes: int = 5       # episodes per round
+    last_n: int = 100            # headline: success over the last N eval episodes
+    demos: int = 5
+    demo_noise: float = 0.0      # std of the noise on the experts' actions (imperfect demos)
+    run_dir: str = ""
+    config_overrides: str = "{}"  # JSON, given to actor and learner alike
+
+    def __post_init__(self) -> None:
+        if self.env_steps <= 0 and self.minutes <= 0:
+            raise ValueError("give a budget: env_steps > 0 and/or minutes > 0")
+        if self.eval_interval < 1 or self.eval_episodes < 1:
+            raise ValueError("eval_interval and eval_episodes must be at least 1")
+
+
+def graph_config(p: Protocol, run_dir: Path, demo_dir: Path) -> dict:
+    robot = {"robot": p.robot, "task": p.task, "seed": p.seed,
+             "max_episode_steps": p.episode_steps}
+    if p.cameras:
+        robot["cameras"] = list(p.cameras)
+    return {
+        "run_dir": str(run_dir), "num_actors": 1,
+        "agent": {"preset": p.preset, "agent": p.agent, "device": p.device,
+                  "agent_seed": p.seed, "config_overrides": p.config_overrides},
+        "robot": {"package": "myoe_sim_bridge", "executable": "sim_bridge",
+                  "parameters": robot},
+        "actor": {"parameters": {"eval_interval": p.eval_interval,
+                                 "eval_episodes": p.eval_episodes, "seed": p.seed}},
+        "replay_server": {"parameters": {"demo_paths": [str(demo_dir)], "seed": p.seed}},
+        "learner": {"parameters": {"log_every_s": 30.0}},
+    }
+
+
+class Progress:
+    """Collects episode results; prints one line per finished evaluation round."""
+
+    def __init__(self, p: Protocol) -> None:
+        self.p = p
+        self.rows: list[episode_log.EpisodeRow] = []
+        self.start = time.monotonic()
+        self.train_steps = 0
+        self._evals_in_round = 0
+
+    @property
+    def elapsed(self) -> float:
+        return time.monotonic() - self.start
+
+    def on_result(self, msg: EpisodeResult) -> None:
+        self.rows.append(episode_log.EpisodeRow.from_msg(msg, self.elapsed))
+        if msg.mode == "train":
+            self.train_steps += msg.length
+            return
+        self._evals_in_round += 1
+        if self._evals_in_round == self.p.eval_episodes:
+            self._evals_in_round = 0
+            self.print_round(msg)
+
+    def print_round(self, msg: EpisodeResult) -> None:
+        rounds = episode_log.eval_rounds(self.rows, self.p.eval_episodes)
+        last, count = episode_log.last_n_success(self.rows, self.p.last_n)
+        print(f"[eval] round {len(rounds):>3} | success {rounds[-1][1]:.2f} | last {count} "
+              f"eval: {last:.2f} | train episodes {msg.train_episodes}, train steps "
+              f"{self.train_steps} | policy v{msg.policy_version} | "
+              f"{format_duration(self.elapsed)} elapsed{self.eta()}", flush=True)
+
+    def eta(self) -> str:
+        left = []
+        if self.p.minutes:
+            left.append(self.p.minutes * 60 - self.elapsed)
+        if self.p.env_steps and self.train_steps:
+            left.append(self.elapsed * (self.p.env_steps / self.train_steps - 1))
+        return f", ETA {format_duration(min(left))}" if left else ""
+
+    def budget_spent(self) -> bool:
+        return bool((self.p.minutes and self.elapsed >= self.p.minutes * 60) or
+                    (self.p.env_steps and self.train_steps >= self.p.env_steps))
+
+
+def run(p: Protocol) -> tuple[Path, dict]:
+    """Run the protocol; returns the run directory and the summary written to run.json."""
+    run_dir = Path(p.run_dir or f"runs/{p.task}-{p.agent}-seed{p.seed}-"
+                   f"{time.strftime('%Y%m%d-%H%M%S')}").resolve()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    print(f"[eval] {p.agent}/{p.preset} on {p.robot} {p.task}, seed {p.seed}; run directory "
+          f"{run_dir}", flush=True)
+    demo_dir = prepare_demos(p.robot, p.task, run_dir / "demos", count=p.demos, seed=p.seed,
+                             max_episode_steps=p.episode_steps, noise_std=p.demo_noise,
+                             cameras=p.cameras)
+    graph = launch.Graph(graph_config(p, run_dir, demo_dir), log_dir=run_dir / "logs")
+    progress = Progress(p)
+    context = Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("evaluate", context=context)
+    node.create_subscription(EpisodeResult, "/a0/episode_result", progress.on_result, qos.STEPS)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    graph.start()
+    dead, interrupted = None, False
+    try:
+        while not progress.budget_spent():
+            executor.spin_once(timeout_sec=0.2)
+            dead = graph.poll_failure()
+            if dead is not None:
+                break
+    except KeyboardInterrupt:
+        interrupted = True
+        print("[eval] interrupted; stopping the graph (each node saves its state)", flush=True)
+    codes = graph.stop()
+    node.destroy_node()
+    rclpy.try_shutdown(context=context)
+    summary = write_results(p, run_dir, progress, dead, codes, interrupted)
+    return run_dir, summary
+
+
+def write_results(p: Protocol, run_dir: Path, progress: Progress, dead, codes,
+                  interrupted: bool) -> dict:
+    episode_log.write_csv(progress.rows, run_dir / "results.csv")
+    last, count = episode_log.last_n_success(progress.rows, p.last_n)
+    summary = {
+        "protocol": dataclasses.asdict(p), "versions": versions(), "git": git_commit(),
+        "success_last_n": last, "last_n_episodes": count,
+        "train_env_steps": progress.train_steps,
+        "train_episodes": sum(r.mode == "train" for r in progress.rows),
+        "eval_episodes": sum(r.mode == "eval" for r in progress.rows),
+        "wall_s": round(progress.elapsed, 1), "exit_codes": codes,
+        "failed_node": dead.name if dead is not None else None, "interrupted": interrupted,
+    }
+    (run_dir / "run.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    if dead is not None:
+        print(f"[eval] node {dead.name} died with exit code {dead.process.returncode}; see "
+              f"{dead.log_path}", file=sys.stderr, flush=True)
+    return summary
+
+
+def versions() -> dict[str, str]:
+    out = {}
+    for name in VERSIONED:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    out["python"] = sys.version.split()[0]
+    return out
+
+
+def git_commit() -> str:
+    root = os.environ.get("MYOE_ROOT", ".")
+    try:
+        commit = subprocess.run(["git", "-C", root, "rev-parse", "HEAD"], capture_output=True,
+                                text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", root, "status", "--porcelain",
+                                "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return commit + ("-dirty" if dirty else "")
+
+
+def add_arguments(parser: argparse.ArgumentParser, defaults: Protocol) -> None:
+    for f in dataclasses.fields(Protocol):
+        flag = "--" + f.name.replace("_", "-")
+        value = getattr(defaults, f.name)
+        if isinstance(value, tuple):
+            parser.add_argument(flag, nargs="*", default=list(value))
+        else:
+            parser.add_argument(flag, type=type(value), default=value)
+
+
+def protocol_from_args(args: argparse.Namespace) -> Protocol:
+    values = {f.name: getattr(args, f.name) for f in dataclasses.fields(Protocol)}
+    values["cameras"] = tuple(values["cameras"])
+    return Protocol(**values)
+
+
+def main(argv: list[str] | None = None) -> int:
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    add_arguments(parser, Protocol(env_steps=30_000))
+    try:
+        protocol = protocol_from_args(parser.parse_args(argv))
+    except ValueError as err:
+        parser.error(str(err))
+    _, summary = run(protocol)
+    print(f"[eval] {protocol.task} {protocol.agent} seed {protocol.seed}: success over the last "
+          f"{summary['last_n_episodes']} eval episodes {summary['success_last_n']:.2f}",
+          flush=True)
+    return 1 if summary["failed_node"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
