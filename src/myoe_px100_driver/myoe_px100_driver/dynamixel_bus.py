@@ -96,6 +96,7 @@ class DynamixelBus:
                 try:
                     value, result, error = call()
                 except (serial.SerialException, OSError, termios.error, TypeError) as err:
+                    self.port.is_using = False
                     self.stats["errors"] += 1
                     raise DynamixelError(f"{what}: serial link to {self.port_name} lost ({err})",
                                          servo_id, link_lost=True) from None
@@ -121,8 +122,10 @@ class DynamixelBus:
             self.alerts.discard(servo_id)
         if error & ~p2.ERRBIT_ALERT:
             self.stats["errors"] += 1
+            alert = " (and it flags a hardware error)" if error & p2.ERRBIT_ALERT else ""
             raise DynamixelError(f"{what}: servo {servo_id} refused: "
-                                 f"{self.ph.getRxPacketError(error)}", servo_id)
+                                 f"{self.ph.getRxPacketError(error & ~p2.ERRBIT_ALERT)}{alert}",
+                                 servo_id)
 
     def ping(self, servo_id: int) -> int:
         """The servo's model number."""

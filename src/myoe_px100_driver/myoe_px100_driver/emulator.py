@@ -94,7 +94,9 @@ class EmulatedServo:
 
     def reboot(self) -> None:
         eeprom = bytes(self.table[:xl430.EEPROM_END])
-        self._defaults(self.table[xl430.ID])
+        servo_id = self.table[xl430.ID]
+        self.table[:] = bytes(xl430.TABLE_SIZE)
+        self._defaults(servo_id)
         self.table[:xl430.EEPROM_END] = eeprom
 
     def fail(self, bit: int) -> None:

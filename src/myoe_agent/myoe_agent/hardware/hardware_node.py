@@ -140,8 +140,8 @@ class HardwareNode(Node):
         if self.phase is Phase.FAULT:
             return
         with self._lock:
-            reading = self._io(self.backend.read)
-            if reading is None:
+            ok, reading = self._io(self.backend.read)
+            if not ok:
                 return
             self.last_reading = reading
             self.pub_joints.publish(messages.joint_state(self.limits.names, reading, self._now()))
@@ -149,7 +149,7 @@ class HardwareNode(Node):
                 return
             if not self.teach:
                 target = self.gate.command(reading.position, time.monotonic())
-                if self._io(self.backend.write, target) is False:
+                if not self._io(self.backend.write, target)[0]:
                     return
             self._errors_in_a_row = 0
             if self.phase is Phase.RUNNING:
@@ -286,7 +286,7 @@ class HardwareNode(Node):
             response.success, response.message = False, self._refusal()
             return response
         with self._lock:
-            ok = self._io(self.backend.set_torque, True) is not False
+            ok, _ = self._io(self.backend.set_torque, True)
             if ok:
                 self._stop_motion.clear()
                 self.gate.start(time.monotonic(), self.last_reading.position)
@@ -330,8 +330,8 @@ class HardwareNode(Node):
             if self._stop_motion.is_set():
                 return f"moving to {what} was stopped (e-stop)"
             with self._lock:
-                reading = self._io(self.backend.read)
-                if reading is None:
+                ok, reading = self._io(self.backend.read)
+                if not ok:
                     return f"moving to {what} failed: {self.fault_message}"
                 self.last_reading = reading
                 self.pub_joints.publish(messages.joint_state(self.limits.names, reading,
@@ -346,18 +346,18 @@ class HardwareNode(Node):
                             f"{self.limits.names[worst]} is {error[worst]:+.3f} rad away "
                             "(blocked, or reset_speed_rad_s too low?)")
                 target, _ = self.gate.limiter.enforce(pose, reading.position, speed * self.period)
-                if self._io(self.backend.write, target) is False:
+                if not self._io(self.backend.write, target)[0]:
                     return f"moving to {what} failed: {self.fault_message}"
             time.sleep(self.period)
 
     # --- serial errors, diagnostics, shutdown -------------------------------------------------
 
-    def _io(self, call, *args):
+    def _io(self, call, *args) -> tuple[bool, object]:
         """Run one backend call; a SerialFault is logged with its servo, counted, published as
         a diagnostic, and after a lost link or too many in a row puts the node in FAULT.
-        Returns the call's result, or None/False after a fault."""
+        Returns (True, the call's result) or (False, None) after a fault."""
         try:
-            result = call(*args)
+            return True, call(*args)
         except SerialFault as err:
             self.counts["serial_errors"] += 1
             self._errors_in_a_row += 1
@@ -367,8 +367,7 @@ class HardwareNode(Node):
             if err.link_lost or self._errors_in_a_row >= self.p["max_consecutive_errors"]:
                 self._enter_fault(err)
             self.publish_diagnostics()
-            return None if call is self.backend.read else False
-        return True if result is None else result
+            return False, None
 
     def _enter_fault(self, err: SerialFault) -> None:
         if self.phase is Phase.FAULT:
