@@ -183,6 +183,13 @@ def test_success_cut_ends_episodes_soon_after_success(tmp_path):
     assert not first["action"][9].any()  # the last row's action is zeros
 
 
+def test_skip_episodes_leaves_out_the_first_ones(tmp_path):
+    options = RecorderOptions(skip_episodes=2, close_delay_s=0.0)
+    synthetic.record(tmp_path / "skip", SPEC, [m for s in three_episodes() for m in s], options)
+    report = converter.read_episodes(tmp_path / "skip", progress=False)
+    assert [c.metadata["episode_id"] for c in report.episodes] == [12]
+
+
 def test_service_boundaries_record_between_start_and_stop(tmp_path):
     from myoe_agent.bags.recording import Recorder, bag_custom_data
     from myoe_agent.bags.writer import EpisodeBagWriter

@@ -10,6 +10,7 @@
     steps_after_success: -1     # end an episode this many steps after its first success (-1: off)
     close_delay_s: 0.5          # an ended episode's file stays open this long for late messages
     keep_incomplete: true       # keep incomplete episodes in the bag (the converter skips them)
+    skip_episodes: 0            # leave out the first episodes (flags; DDS discovery warm-up)
     action_topic: action        # where the actions are (a teach-mode driver may use its own)
     record_joint_states: true   # sensor_msgs/JointState on joint_states
     record_cameras: false       # camera/<name>/image_raw too (the observation holds the images)

@@ -30,12 +30,14 @@ class RecorderOptions:
     max_episodes: int = 0  # stop after this many complete episodes (0: never)
     close_delay_s: float = 0.5
     keep_incomplete: bool = True  # list incomplete episodes in the bag (the converter skips)
+    skip_episodes: int = 0  # flags: leave out the first episodes (DDS discovery warm-up)
 
     def __post_init__(self) -> None:
         if self.boundaries not in BOUNDARIES:
             raise ValueError(f"boundaries must be one of {BOUNDARIES}, got {self.boundaries!r}")
-        if self.max_episodes < 0 or self.close_delay_s < 0:
-            raise ValueError("max_episodes and close_delay_s must not be negative")
+        if self.max_episodes < 0 or self.close_delay_s < 0 or self.skip_episodes < 0:
+            raise ValueError("max_episodes, close_delay_s and skip_episodes must not be "
+                             "negative")
 
 
 @dataclasses.dataclass
@@ -69,6 +71,8 @@ class Recorder:
         self.incomplete_episodes = 0
         self.steps = 0
         self.dropped = 0
+        self.skipped: set[int] = set()  # episode ids left out by skip_episodes
+        self.finished: list[dict[str, Any]] = []  # summaries of ended episodes, kept or not
         self.started = time.monotonic()
 
     @property
@@ -99,9 +103,13 @@ class Recorder:
         self._update_end(cur, fields, now_ns)
 
     def _may_begin(self, fields: Mapping[str, Any]) -> bool:
-        if self.options.boundaries == "flags":
-            return bool(fields["is_first"])
-        return self.armed
+        if self.options.boundaries == "service":
+            return self.armed
+        if not fields["is_first"]:
+            return False
+        if len(self.skipped) < self.options.skip_episodes:
+            self.skipped.add(int(fields["episode_id"]))
+        return int(fields["episode_id"]) not in self.skipped
 
     def _begin(self, episode_id: int, step: int, is_first: bool) -> _Episode:
         self.writer.begin_episode()
@@ -176,19 +184,20 @@ class Recorder:
                     and not missing)
         problem = "" if complete else (f"{len(missing)} actions were not recorded" if missing
                                        else f"ended by {end}")
-        if not complete and not self.options.keep_incomplete:
-            self.writer.discard_episode()
-            self.incomplete_episodes += 1
-            return
-        self.writer.end_episode({
+        summary = {
             "episode_id": cur.episode_id, "boundary": boundary, "first_step": cur.first_step,
             "last_step": cur.last_step, "observations": cur.observations,
             "actions": len(cur.action_steps), "success": cur.success, "end": end,
-            "complete": complete, "problem": problem})
+            "complete": complete, "problem": problem}
+        self.finished.append(summary)
         if complete:
             self.complete_episodes += 1
         else:
             self.incomplete_episodes += 1
+        if not complete and not self.options.keep_incomplete:
+            self.writer.discard_episode()
+        else:
+            self.writer.end_episode(summary)
 
     def progress(self) -> str:
         """One line: episodes, the current step, observations recorded, size, rate."""

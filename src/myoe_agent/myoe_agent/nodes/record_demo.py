@@ -32,7 +32,9 @@ from myoe_agent.core.spec import RobotSpec
 from myoe_msgs.msg import Action, Observation
 from myoe_msgs.srv import GetSpec
 
-STEPS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+# Deep reader queues: a recorder that falls behind for a moment must not lose messages (DDS
+# drops the oldest unread sample of a full KEEP_LAST queue; 1000 observations are ~12 MB).
+STEPS_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def to_bag_qos(profile: QoSProfile) -> Qos:
@@ -66,6 +68,8 @@ class RecordDemoNode(Node):
                             "long for late actions and frames")
         keep = self._param("keep_incomplete", True, "list incomplete episodes in the bag "
                            "(the converter reports and skips them)")
+        skip = self._param("skip_episodes", 0, "leave out the first episodes (lets DDS "
+                           "discovery settle before the first recorded action)")
         self.action_topic = self._param("action_topic", "action", "where the actions are "
                                         "(e.g. a teach-mode driver's own topic)")
         self.joint_states = self._param("record_joint_states", True, "record joint_states")
@@ -73,12 +77,13 @@ class RecordDemoNode(Node):
                                    "image_raw (the observation already holds the images)")
         self.compress = self._param("compress", True, "zstd-compress the MCAP chunks")
         period = self._param("progress_period_s", 2.0, "seconds between progress lines")
-        self.options = RecorderOptions(boundaries, after, max_episodes, delay, keep)
+        self.options = RecorderOptions(boundaries, after, max_episodes, delay, keep, skip)
         if self.output and Path(self.output).exists() and any(Path(self.output).iterdir()):
             raise ValueError(f"output {self.output!r} exists and is not empty; choose a new "
                              f"bag folder")
         self.recorder: Recorder | None = None
         self.finished = False
+        self._logged = 0  # episode summaries logged so far
         self.cli_spec = self.create_client(GetSpec, "get_spec")
         self._spec_future = None
         self.srv_start = self.create_service(Trigger, "~/start_episode", self._on_start)
@@ -164,10 +169,14 @@ class RecordDemoNode(Node):
     def _tick(self) -> None:
         if self.recorder is None or self.finished:
             return
-        before = self.recorder.complete_episodes + self.recorder.incomplete_episodes
         self.recorder.tick(self._now())
-        if self.recorder.complete_episodes + self.recorder.incomplete_episodes > before:
-            self._progress()
+        for summary in self.recorder.finished[self._logged:]:
+            self._logged += 1
+            kept = "kept" if summary["complete"] or self.options.keep_incomplete else "dropped"
+            self.get_logger().info(
+                f"episode {summary['episode_id']}: {summary['observations']} observations, "
+                f"success {summary['success']}, end {summary['end']}, "
+                f"{'complete' if summary['complete'] else summary['problem']} ({kept})")
         if self.recorder.done:
             self.get_logger().info(f"recorded {self.recorder.complete_episodes} episodes; done")
             self.close()

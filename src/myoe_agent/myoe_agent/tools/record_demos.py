@@ -7,8 +7,9 @@ recorder has the episodes, stops the others and prints what the bag holds.
   -> bags/metaworld/button-press-v3/ (a rosbag2 MCAP bag; see docs/demos.md)
 
 The recorder ends each episode `--steps-after-success` steps after the expert first succeeds
-(short demos, small bags) and keeps only complete episodes; the expert gets `--extra-episodes`
-more episodes than needed so a lost message never leaves the bag short.
+(short demos, small bags), leaves out the expert's first (warm-up) episode and keeps only
+complete episodes; the expert gets `--extra-episodes` more episodes than needed so a lost
+message never leaves the bag short.
 """
 
 from __future__ import annotations
@@ -25,6 +26,11 @@ from pathlib import Path
 
 from myoe_agent.bags import metadata as md
 
+# The expert's first episodes are not recorded: its first actions may go out before DDS has
+# matched the recorder's subscription. Skipping a fixed number keeps the recorded episodes the
+# same seeded episodes of the bridge's stream on every run.
+WARMUP_EPISODES = 1
+
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="record_demos", description=__doc__.split("\n")[0])
@@ -40,6 +46,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--steps-after-success", type=int, default=10, help="-1: record whole "
                         "episodes")
     parser.add_argument("--extra-episodes", type=int, default=3)
+    parser.add_argument("--warmup-episodes", type=int, default=WARMUP_EPISODES, help="expert "
+                        "episodes run before recording starts (DDS discovery settles)")
     parser.add_argument("--out", type=Path, help="bag folder (default bags/<robot>/<task>)")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing bag")
     parser.add_argument("--timeout", type=float, default=1800.0, help="give up after seconds")
@@ -48,8 +56,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--expert-param", action="append", default=[], metavar="K:=V",
                         help="extra scripted_expert parameter")
     args = parser.parse_args(argv)
-    if args.episodes < 1:
-        parser.error("--episodes must be at least 1")
+    if args.episodes < 1 or args.warmup_episodes < 0 or args.extra_episodes < 0:
+        parser.error("--episodes must be at least 1, --warmup/--extra-episodes not negative")
     return args
 
 
@@ -93,12 +101,13 @@ def bridge_params(args: argparse.Namespace) -> list[str]:
 
 def expert_params(args: argparse.Namespace) -> list[str]:
     return [f"robot:={args.robot}", f"task:={args.task}", f"seed:={args.seed}",
-            f"episodes:={args.episodes + args.extra_episodes}",
+            f"episodes:={args.episodes + args.extra_episodes + args.warmup_episodes}",
             f"noise_std:={args.noise}"] + args.expert_param
 
 
 def recorder_params(args: argparse.Namespace, out: Path) -> list[str]:
     return [f"output:={out}", f"max_episodes:={args.episodes}",
+            f"skip_episodes:={args.warmup_episodes}",
             f"steps_after_success:={args.steps_after_success}", "keep_incomplete:=false"]
 
 
