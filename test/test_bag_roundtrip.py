@@ -236,7 +236,7 @@ def test_state_only_conversion_drops_the_cameras(bag, tmp_path):
 
     from myoe_agent.tools.bag_to_episodes import convert_bags
 
-    files = convert_bags([bag[0]], tmp_path / "s", limit=2, cameras=(), progress=False)
+    files = convert_bags([bag[0]], tmp_path / "s", limit=2, progress=False)  # default: state
     assert [f.name for f in files] == ["demo_ep000.safetensors", "demo_ep001.safetensors"]
     episode, meta = load_episode(files[0])
     assert "image/front" not in episode and meta["spec"]["camera_names"] == []
@@ -244,3 +244,5 @@ def test_state_only_conversion_drops_the_cameras(bag, tmp_path):
     state_only = dataclasses.replace(SPEC, camera_names=())
     report = converter.read_episodes(bag[0], state_only, progress=False)
     assert all("image/front" not in c.episode for c in report.episodes)
+    (kept,) = convert_bags([bag[0]], tmp_path / "i", limit=1, cameras=None, progress=False)
+    assert load_episode(kept)[0]["image/front"].shape == (13, 8, 8, 3)

@@ -28,7 +28,7 @@ def test_published_demos_reach_the_replay_server(ros, tmp_path):
     robot.play(streams[0] + streams[1])
     ros.spin_until(lambda: recorder.finished, 20, "two recorded episodes")
 
-    files = convert_bags([tmp_path / "bag"], tmp_path / "demos", progress=False)
+    files = convert_bags([tmp_path / "bag"], tmp_path / "demos", cameras=None, progress=False)
     assert len(files) == 2
     spec_file = tmp_path / "spec.json"
     spec_file.write_text(json.dumps(SPEC.to_dict()))

@@ -57,7 +57,7 @@ def test_scripted_expert_demo_reaches_the_replay_server(ros, tmp_path):
                if m.episode_id == episode_id}
     rows = len(report.episodes[0].episode["reward"])
     assert observations[0].is_first and observations[rows - 1].success
-    files = convert_bags([bag], tmp_path / "demos", progress=False)
+    files = convert_bags([bag], tmp_path / "demos", cameras=None, progress=False)
     spec_file = tmp_path / "spec.json"
     spec_file.write_text(json.dumps(report.spec.to_dict()))
     ros.add(ReplayServerNode(context=ros.context, parameter_overrides=[

@@ -26,11 +26,13 @@ EXIT_ERROR, EXIT_TRUNCATED = 1, 3
 
 
 def convert_bags(bags: Sequence[str | Path], out_dir: str | Path, spec: RobotSpec | None = None,
-                 *, limit: int | None = None, cameras: Sequence[str] | None = None,
+                 *, limit: int | None = None, cameras: Sequence[str] | None = (),
                  is_expert: bool = True, progress: bool = True,
                  overwrite: bool = True) -> list[Path]:
     """Convert bags into out_dir and return the episode files written (at most `limit` in all).
-    `cameras=()` gives state-only episodes; BagError names what is wrong with a bag."""
+    `cameras` are the recorded cameras to keep: by default none (state-only episodes, what the
+    main job's state-only runs load); None keeps every recorded camera. BagError names what is
+    wrong with a bag. (The command line keeps every camera unless --cameras says otherwise.)"""
     written: list[Path] = []
     for bag in bags:
         left = None if limit is None else limit - len(written)
