@@ -4,6 +4,7 @@ repeat, episode length, Kitchen noise, state-only without rendering, upright ima
 import mujoco
 import numpy as np
 import pytest
+
 from myoe_sim_bridge.envs.options import EnvOptions
 from myoe_sim_bridge.envs.registry import make_env, valid_tasks
 from myoe_sim_bridge.envs.rendering import CameraRenderer, upright
