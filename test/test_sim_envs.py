@@ -261,3 +261,19 @@ def test_camera_renderer_rejects_unknown_cameras():
     data = mujoco.MjData(model)
     with pytest.raises(ValueError, match="unknown camera.*'d'"):
         CameraRenderer(model, data, ["d"], 8, 8)
+
+
+@pytest.mark.slow
+@pytest.mark.rendering
+def test_robosuite_hard_reset_gets_a_new_cheap_renderer():
+    env = make_env("robosuite", "Door", cameras=("agentview",), hard_reset=True)
+    try:
+        env.reset()
+        first_model, first_renderer = env._render_scene()[0], env._renderer
+        obs = env.reset()  # robosuite builds a new MjModel here
+        model = env._render_scene()[0]
+        assert model is not first_model and env._renderer is not first_renderer
+        assert model.vis.quality.shadowsize == 0 and model.vis.quality.offsamples == 0
+        assert obs["images"]["agentview"].std() > 5
+    finally:
+        env.close()

@@ -16,14 +16,14 @@ import sys
 import types
 
 import rclpy
-from myoe_agent.core.spec import RobotSpec
-from myoe_agent.nodes import params, qos
+from myoe_msgs.msg import Action, Observation
+from myoe_msgs.srv import Reset
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from myoe_agent import conversions
-from myoe_msgs.msg import Action, Observation
-from myoe_msgs.srv import Reset
+from myoe_agent.core.spec import RobotSpec
+from myoe_agent.nodes import params, qos
 from myoe_sim_bridge.experts.registry import make_expert
 
 

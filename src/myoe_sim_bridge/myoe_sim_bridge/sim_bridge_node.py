@@ -22,7 +22,8 @@ import sys
 import time
 
 import rclpy
-from myoe_agent.nodes import params, qos
+from myoe_msgs.msg import Action, Observation
+from myoe_msgs.srv import GetSpec, Reset, Stats
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -30,8 +31,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, JointState
 
 from myoe_agent import conversions
-from myoe_msgs.msg import Action, Observation
-from myoe_msgs.srv import GetSpec, Reset, Stats
+from myoe_agent.nodes import params, qos
 from myoe_sim_bridge.envs.registry import ROBOT_OPTIONS, make_env
 
 

@@ -13,9 +13,9 @@ from typing import Any
 
 import mujoco
 import numpy as np
+
 from myoe_agent.core.env_api import Obs
 from myoe_agent.core.spec import RobotSpec
-
 from myoe_sim_bridge.envs.options import EnvOptions
 from myoe_sim_bridge.envs.rendering import CameraRenderer, FreeCamera, model_camera_names
 

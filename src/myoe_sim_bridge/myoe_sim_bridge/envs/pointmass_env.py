@@ -11,6 +11,8 @@ import dataclasses
 import inspect
 from typing import Any
 
+import numpy as np
+
 from myoe_sim_bridge.envs.options import EnvOptions
 
 DEFAULT_TASKS = ("reach",)
@@ -44,7 +46,28 @@ def make_pointmass_env(task: str, options: EnvOptions) -> Any:
         elif changed and field.name not in accepted and field.name != "action_noise":
             raise ValueError(f"the point mass does not take option {field.name!r} "
                              f"(it takes {sorted(accepted)})")
-    return env_class(**kwargs)
+    return BridgedPointMass(env_class(**kwargs))
+
+
+class BridgedPointMass:
+    """The point mass as it is, plus the joint state the bridge publishes (x, y)."""
+
+    def __init__(self, env: Any) -> None:
+        self.env = env
+        self.spec = env.spec
+
+    def reset(self, seed: int | None = None):
+        return self.env.reset(seed)
+
+    def step(self, action: np.ndarray):
+        return self.env.step(action)
+
+    def close(self) -> None:
+        self.env.close()
+
+    def joint_state(self) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+        return (tuple(self.spec.joint_names), np.array(self.env.pos, np.float64),
+                np.array(self.env.vel, np.float64))
 
 
 def make_pointmass_expert(task: str) -> Any:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+
 from myoe_agent.core.env_api import Obs, SimEnv
 
 STATE_DIM = 39

@@ -8,6 +8,7 @@ the robot's action bounds.
 from __future__ import annotations
 
 import numpy as np
+
 from myoe_agent.core.env_api import Expert, Obs, SimEnv
 
 
