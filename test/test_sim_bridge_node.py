@@ -152,3 +152,17 @@ def test_scripted_expert_refuses_another_robot(ros):
         robot="kitchen")))
     ros.spin_until(lambda: expert.finished, 20, "the expert to give up")
     assert "expected robot 'kitchen'" in expert.error and not expert.results
+
+
+def test_scripted_expert_ignores_an_episode_it_did_not_start(ros):
+    bridge = start_bridge(ros, max_episode_steps=100)
+    client = Client(ros)
+    ros.spin_until(lambda: bridge.pub_obs.get_subscription_count() > 0, 10, "matching")
+    first = client.reset()
+    client.act([0, 0, 0, 0], first.episode_id, 0)
+    client.wait_for(2)  # someone else's episode is under way ...
+    expert = ros.add(ExpertNode(context=ros.context, parameter_overrides=overrides(episodes=1)))
+    ros.spin_until(lambda: expert.finished, 60, "the expert's episode")
+    # ... its reset ends that episode (is_last republished), which the expert does not count
+    assert len(expert.results) == 1 and expert.results[0] == (True, 100)
+    assert bridge.counts["episodes"] == 2

@@ -85,6 +85,8 @@ class ExpertNode(Node):
         if self.expert is None or self.finished or msg.episode_id in self._ended:
             return
         if msg.episode_id != self._episode:
+            if not msg.is_first:
+                return  # the end of an episode this expert did not start (or a stray one)
             self._episode, self._answered, self._succeeded = msg.episode_id, set(), False
             self.expert.reset(self._view)
         self._succeeded = self._succeeded or msg.success
