@@ -23,6 +23,8 @@ setup(
         'console_scripts': [
             'sim_bridge = myoe_sim_bridge.sim_bridge_node:main',
             'scripted_expert = myoe_sim_bridge.expert_node:main',
+            'expert_success = myoe_sim_bridge.tools.expert_success:main',
+            'bench_sim = myoe_sim_bridge.tools.bench_sim:main',
         ],
     },
 )
