@@ -6,15 +6,15 @@ import time
 
 import numpy as np
 import pytest
-from myoe_7bot_driver.sevenbot_node import SevenBotNode
-from myoe_agent.hardware.episode_client import EpisodeClient, spec_from
-from myoe_agent.hardware.hardware_node import Phase
+from myoe_msgs.msg import Action
+from myoe_msgs.srv import GetSpec, Reset
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from myoe_7bot_driver import sevenbot_protocol as proto
-from myoe_msgs.msg import Action
-from myoe_msgs.srv import GetSpec, Reset
+from myoe_7bot_driver.sevenbot_node import SevenBotNode
+from myoe_agent.hardware.episode_client import EpisodeClient, spec_from
+from myoe_agent.hardware.hardware_node import Phase
 
 RATE, STEPS = 20.0, 12
 TARGET = [0.3, 0.2, 0.1, 0.0, -0.2, 0.1]
@@ -92,7 +92,7 @@ def test_teach_mode_is_forceless_and_publishes_recovered_actions(ros):
     node = driver(ros, mode="teach", teach_lookahead_steps=2)
     recorder = client(ros, policy=None)
     seen = []
-    ros.node("recorder").create_subscription(Action, "action", seen.append, 10)
+    ros.node("recorder").create_subscription(Action, "demo_action", seen.append, 10)
     assert ros.call(recorder.cli_reset, Reset.Request()).success
     assert node.emulator.status == proto.STATUS_FORCELESS
     node.emulator.hand = np.array([120, 100, 90, 90, 70, 90, 90], float)

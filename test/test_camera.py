@@ -4,15 +4,15 @@ standing in for the camera (VideoCapture opens both the same way)."""
 import cv2
 import numpy as np
 import pytest
-from myoe_agent.hardware.camera import Camera, CameraError
-from myoe_agent.hardware.episode_client import EpisodeClient
-from myoe_agent.nodes.camera import CameraNode
-from myoe_px100_driver.px100_node import Px100Node
+from myoe_msgs.srv import Reset
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image
 
 from myoe_agent import conversions
-from myoe_msgs.srv import Reset
+from myoe_agent.hardware.camera import Camera, CameraError
+from myoe_agent.hardware.episode_client import EpisodeClient
+from myoe_agent.nodes.camera import CameraNode
+from myoe_px100_driver.px100_node import Px100Node
 
 
 @pytest.fixture

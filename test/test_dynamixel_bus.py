@@ -5,11 +5,11 @@ import time
 
 import pytest
 from dynamixel_sdk import protocol2_packet_handler as p2
-from myoe_px100_driver.dynamixel_bus import DynamixelBus, DynamixelError, StuffingPacketHandler
-from myoe_px100_driver.emulator import DynamixelBusEmulator
 
 from myoe_px100_driver import dynamixel_protocol as dxl
 from myoe_px100_driver import xl430
+from myoe_px100_driver.dynamixel_bus import DynamixelBus, DynamixelError, StuffingPacketHandler
+from myoe_px100_driver.emulator import DynamixelBusEmulator
 
 IDS = [1, 2, 3, 4, 5]
 

@@ -5,12 +5,12 @@ import time
 
 import numpy as np
 import pytest
+
 from myoe_agent.hardware.robot_config import default_config_path, load_robot_config
+from myoe_px100_driver import xl430
 from myoe_px100_driver.dynamixel_bus import DynamixelError
 from myoe_px100_driver.emulator import DynamixelBusEmulator
 from myoe_px100_driver.px100_arm import Px100Arm
-
-from myoe_px100_driver import xl430
 
 CONFIG = load_robot_config(default_config_path("myoe_px100_driver", "px100.yaml"))
 IDS = [j["id"] for j in CONFIG["joints"]]

@@ -7,19 +7,19 @@ import time
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from myoe_agent.hardware.episode_client import EpisodeClient, spec_from
-from myoe_agent.hardware.hardware_node import Phase
-from myoe_agent.hardware.messages import level_name
-from myoe_px100_driver.px100_node import Px100Node
+from myoe_msgs.msg import Action
+from myoe_msgs.srv import GetSpec, RebootServo, Reset
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 
 from myoe_agent import conversions
-from myoe_msgs.msg import Action
-from myoe_msgs.srv import GetSpec, RebootServo, Reset
+from myoe_agent.hardware.episode_client import EpisodeClient, spec_from
+from myoe_agent.hardware.hardware_node import Phase
+from myoe_agent.hardware.messages import level_name
 from myoe_px100_driver import xl430
+from myoe_px100_driver.px100_node import Px100Node
 
 RATE, STEPS = 20.0, 15
 TARGET = np.array([0.3, -0.3, 0.7, 0.8, 0.2])
@@ -158,7 +158,7 @@ def test_teach_mode_publishes_recovered_actions(ros):
     node = driver(ros, mode="teach")
     recorder = client(ros, policy=None)
     seen = []
-    ros.node("recorder").create_subscription(Action, "action", seen.append, 10)
+    ros.node("recorder").create_subscription(Action, "demo_action", seen.append, 10)
     assert ros.call(recorder.cli_reset, Reset.Request()).success
     assert not any(s.torque for s in node.emulator.servos.values())
     for servo, angle in ((1, 0.5), (3, 0.9)):

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+
 from myoe_agent.hardware.safety import (
     ActionGate,
     JointLimits,

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import os
 import select
+import signal
 import sys
 import threading
 import time
@@ -162,6 +163,7 @@ class SevenBotEmulator:
 def main(argv: list[str] | None = None) -> int:
     del argv
     emulator = SevenBotEmulator()
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # stop cleanly on SIGTERM too
     print(f"7Bot controller on {emulator.port}\n"
           f"  ./myoe run myoe_7bot_driver sevenbot_driver --ros-args -p port:={emulator.port}",
           flush=True)

@@ -9,6 +9,7 @@ the largest joint error, in rad).
 from __future__ import annotations
 
 import numpy as np
+
 from myoe_agent.hardware.backend import HardwareTask, JointReading, sparse_reward
 from myoe_agent.hardware.safety import JointLimits
 

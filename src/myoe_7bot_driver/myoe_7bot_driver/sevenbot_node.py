@@ -10,9 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 import rclpy
-from myoe_agent.hardware.backend import SerialFault
-from myoe_agent.hardware.hardware_node import HardwareNode
-from myoe_agent.nodes import params
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.parameter import Parameter
@@ -20,6 +17,9 @@ from rclpy.parameter import Parameter
 from myoe_7bot_driver.emulator import SevenBotEmulator
 from myoe_7bot_driver.reach_task import ReachTask
 from myoe_7bot_driver.sevenbot_arm import SevenBotArm, degrees_per_tick
+from myoe_agent.hardware.backend import SerialFault
+from myoe_agent.hardware.hardware_node import HardwareNode
+from myoe_agent.nodes import params
 
 
 class SevenBotNode(HardwareNode):

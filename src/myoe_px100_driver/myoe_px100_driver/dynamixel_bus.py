@@ -15,6 +15,7 @@ import threading
 import dynamixel_sdk as sdk
 import serial
 from dynamixel_sdk import protocol2_packet_handler as p2
+
 from myoe_agent.hardware.backend import SerialFault
 
 CAUSES = ("check that the arm's power supply is on (12 V), that the baud rate matches the "

@@ -15,6 +15,7 @@ import argparse
 import math
 import os
 import select
+import signal
 import sys
 import threading
 import time
@@ -274,6 +275,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args([a for a in (sys.argv[1:] if argv is None else argv)
                               if a != "--ros-args"])
     emulator = DynamixelBusEmulator({i: 0.0 for i in args.ids}, args.time_constant)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # stop cleanly on SIGTERM too
     print(f"Dynamixel bus with servos {args.ids} on {emulator.port}\n"
           f"  ./myoe run myoe_px100_driver px100_driver --ros-args -p port:={emulator.port}",
           flush=True)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import threading
 
 import numpy as np
+
 from myoe_agent.hardware.backend import HardwareTask, JointReading
 
 

@@ -10,8 +10,8 @@ import time
 from typing import Any
 
 import numpy as np
-from myoe_agent.hardware.backend import JointReading, RobotBackend
 
+from myoe_agent.hardware.backend import JointReading, RobotBackend
 from myoe_px100_driver import xl430
 from myoe_px100_driver.dynamixel_bus import CAUSES, DynamixelBus, DynamixelError
 

@@ -13,14 +13,14 @@ Beyond the shared interface:
 from __future__ import annotations
 
 import rclpy
-from myoe_agent.hardware.backend import SerialFault
-from myoe_agent.hardware.hardware_node import HardwareNode
-from myoe_agent.nodes import params, qos
+from myoe_msgs.srv import RebootServo
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from std_msgs.msg import Bool
 
-from myoe_msgs.srv import RebootServo
+from myoe_agent.hardware.backend import SerialFault
+from myoe_agent.hardware.hardware_node import HardwareNode
+from myoe_agent.nodes import params, qos
 from myoe_px100_driver.emulator import DynamixelBusEmulator
 from myoe_px100_driver.pick_task import BlockPickingTask
 from myoe_px100_driver.px100_arm import Px100Arm

@@ -15,10 +15,11 @@ import threading
 import tty
 
 import rclpy
-from myoe_agent.nodes import qos
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import Bool
+
+from myoe_agent.nodes import qos
 
 SUCCESS_KEYS, FAILURE_KEYS, QUIT_KEYS = ("s", " ", "\r", "\n"), ("f",), ("q", "\x03", "\x04")
 

@@ -6,7 +6,7 @@ Interfaces (relative names, so a namespace can hold several robots), as the sim 
   pub  joint_states (sensor_msgs/JointState)  srv  reset (myoe_msgs/Reset), get_spec (GetSpec)
   pub  camera/<name>/image_raw (rgb8)         pub  /diagnostics (diagnostic_msgs/DiagnosticArray)
   srv  estop (std_srvs/Trigger)               srv  torque_enable (std_srvs/SetBool)
-  srv  go_to_sleep (std_srvs/Trigger)
+  srv  go_to_sleep (std_srvs/Trigger)         pub  demo_action (myoe_msgs/Action, teach mode)
 
 Every tick: read the joints; apply the newest action of this episode through the safety layer
 (clamp to the limits and the step limit; hold once the watchdog expires); publish the
@@ -14,8 +14,9 @@ observation with the step advanced by one. Actions are absolute joint position t
 radians. The episode ends (is_last) at max_episode_steps, or on success (is_terminal).
 
 Teach mode (mode:=teach): torque off, a person moves the arm; the node publishes each
-observation and, on `action`, the recovered action of an earlier step: the joint position
-observed `teach_lookahead_steps` ticks later, as the position target (1: the next observation).
+observation and, on `demo_action` (parameter teach_action_topic), the recovered action of an
+earlier step: the joint position observed `teach_lookahead_steps` ticks later, as the position
+target (1: the next observation). Actions on `action` are ignored while teaching.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from myoe_msgs.msg import Action, Observation
+from myoe_msgs.srv import GetSpec, Reset
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
@@ -39,8 +42,6 @@ from myoe_agent.hardware.backend import HardwareTask, JointReading, RobotBackend
 from myoe_agent.hardware.node_params import declare_hardware_params
 from myoe_agent.hardware.safety import ActionGate, SafetyLimiter, UnsafeActionError
 from myoe_agent.nodes import qos
-from myoe_msgs.msg import Action, Observation
-from myoe_msgs.srv import GetSpec, Reset
 
 
 class Phase(enum.Enum):
@@ -96,7 +97,7 @@ class HardwareNode(Node):
         control, urgent, io = (MutuallyExclusiveCallbackGroup(), MutuallyExclusiveCallbackGroup(),
                                ReentrantCallbackGroup())
         self.pub_obs = self.create_publisher(Observation, "observation", qos.STEPS)
-        self.pub_action = self.create_publisher(Action, "action", qos.STEPS)
+        self.pub_action = self.create_publisher(Action, self.p["teach_action_topic"], qos.STEPS)
         self.pub_joints = self.create_publisher(JointState, "joint_states", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.pub_image = (self.create_publisher(
@@ -144,7 +145,8 @@ class HardwareNode(Node):
             if not ok:
                 return
             self.last_reading = reading
-            self.pub_joints.publish(messages.joint_state(self.limits.names, reading, self._now()))
+            self._publish(self.pub_joints, messages.joint_state(self.limits.names, reading,
+                                                                 self._now()))
             if self.phase in (Phase.TORQUE_OFF, Phase.FAULT):
                 return
             if not self.teach:
@@ -179,9 +181,9 @@ class HardwareNode(Node):
                "success": success, "is_first": first, "is_last": last, "is_terminal": terminal}
         msg = conversions.make_observation(obs, episode_id=self.episode_id, step=self.step,
                                            stamp=self._now(), frame_id=self.robot)
-        self.pub_obs.publish(msg)
+        self._publish(self.pub_obs, msg)
         if self.pub_image is not None and msg.images:
-            self.pub_image.publish(msg.images[0])
+            self._publish(self.pub_image, msg.images[0])
         self.counts["observations"] += 1
         return msg
 
@@ -192,7 +194,7 @@ class HardwareNode(Node):
         target = np.clip(reading.position, self.limits.lower, self.limits.upper)
         while self._teach_buffer and (last or self._teach_buffer[0]
                                       <= self.step - self.p["teach_lookahead_steps"]):
-            self.pub_action.publish(conversions.make_action(
+            self._publish(self.pub_action, conversions.make_action(
                 target, episode_id=self.episode_id, step=self._teach_buffer.popleft(),
                 stamp=self._now()))
 
@@ -334,8 +336,8 @@ class HardwareNode(Node):
                 if not ok:
                     return f"moving to {what} failed: {self.fault_message}"
                 self.last_reading = reading
-                self.pub_joints.publish(messages.joint_state(self.limits.names, reading,
-                                                             self._now()))
+                self._publish(self.pub_joints, messages.joint_state(self.limits.names, reading,
+                                                                    self._now()))
                 error = pose - reading.position
                 if np.abs(error).max() <= self.p["reset_tolerance_rad"]:
                     self.gate.start(time.monotonic(), pose)
@@ -402,7 +404,7 @@ class HardwareNode(Node):
         for extra in ({"phase": self.phase.value, "episode_id": self.episode_id,
                        "step": self.step}, self.counts, self.gate.counts, self.backend.stats):
             values.update(extra)
-        self.pub_diag.publish(messages.diagnostic(
+        self._publish(self.pub_diag, messages.diagnostic(
             f"{self.get_fully_qualified_name()}: {self.robot}", level, message,
             self.backend.port, values, self._now()))
 
@@ -429,6 +431,12 @@ class HardwareNode(Node):
 
     def _now(self):
         return self.get_clock().now().to_msg()
+
+    def _publish(self, publisher, msg) -> None:
+        """Publish unless the context is already shut down (a clean stop after Ctrl-C still
+        moves the arm, but nobody can hear about it)."""
+        if self.context.ok():
+            publisher.publish(msg)
 
     def _open_camera(self):
         if not self.p["camera_device"]:

@@ -8,16 +8,18 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from myoe_agent.nodes import params
+
 MODES = ("control", "teach")
 SHUTDOWN_MODES = ("hold", "sleep", "torque_off")
 
 
 def _declare(node: Node, name: str, default: Any, description: str, read_only: bool = True,
              array_type: Parameter.Type | None = None) -> Any:
-    descriptor = ParameterDescriptor(description=description, read_only=read_only)
     if array_type is not None:  # an empty list default needs its type spelled out
+        descriptor = ParameterDescriptor(description=description, read_only=read_only)
         return list(node.declare_parameter(name, array_type, descriptor).value or [])
-    return node.declare_parameter(name, default, descriptor).value
+    return params.declare(node, name, default, description, read_only)
 
 
 def declare_hardware_params(node: Node) -> dict[str, Any]:
@@ -46,6 +48,8 @@ def declare_hardware_params(node: Node) -> dict[str, Any]:
                   "off, a person moves the arm, recovered actions are published)"),
         "teach_lookahead_steps": d(node, "teach_lookahead_steps", 1, "teach: the action of step "
                                    "t is the position observed at t + this"),
+        "teach_action_topic": d(node, "teach_action_topic", "demo_action", "teach: topic of the "
+                                "recovered actions (the recorder's action_topic)"),
         "shutdown_mode": d(node, "shutdown_mode", "hold", "on shutdown: hold (torque stays on), "
                            "sleep (go to the sleep pose, then torque off) or torque_off"),
         "max_consecutive_errors": d(node, "max_consecutive_errors", 5, "serial errors in a row "
