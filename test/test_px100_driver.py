@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from myoe_msgs.msg import Action
-from myoe_msgs.srv import GetSpec, RebootServo, Reset
+from myoe_msgs.srv import GetSpec, RebootServo, Reset, Stats
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
@@ -73,6 +73,11 @@ def test_whole_episodes_through_the_interface(ros):
         assert (action.episode_id, action.step) in {(o.episode_id, o.step)
                                                    for e in c.episodes for o in e}
     np.testing.assert_allclose(episodes[1][-1].state[:5], TARGET, atol=0.05)
+    stats = ros.call(c.create_client(Stats, "stats"), Stats.Request())
+    counters = dict(zip(stats.keys, stats.values))
+    assert counters["episodes"] == 2 and counters["steps"] == 2 * STEPS
+    assert counters["rejected_actions"] == 0
+    assert counters["accepted"] + counters["stale_actions"] == len(c.actions)
     assert len(joint_states) >= 2 * STEPS
     assert list(joint_states[-1].name) == list(spec.joint_names)
     np.testing.assert_allclose(joint_states[-1].position, TARGET, atol=0.05)
@@ -86,7 +91,7 @@ def test_out_of_limit_and_nan_actions(ros):
     short = Action(episode_id=obs.episode_id, step=0, values=[0.1, 0.2])
     for msg in (bad, short):
         c.pub_action.publish(msg)
-    ros.spin_until(lambda: node.counts["actions_rejected"] == 2, 5, "two rejections")
+    ros.spin_until(lambda: node.counts["rejected_actions"] == 2, 5, "two rejections")
     assert node.gate.counts["accepted"] == 0  # neither reached the motors
 
     wide = conversions.make_action([9.0, -9.0, 9.0, 9.0, 9.0], episode_id=obs.episode_id,

@@ -1,11 +1,15 @@
 """The shared safety layer on its own: limits as data, clamping to limits and to the step limit,
-rejection of malformed and non-finite actions, and the watchdog hold."""
+rejection of malformed and non-finite actions, the watchdog hold, motion at a safe speed, and the
+actions recovered from a taught motion."""
 
 import math
+import threading
 
 import numpy as np
 import pytest
 
+from myoe_agent.hardware.backend import JointReading
+from myoe_agent.hardware.motion import RecoveredActions, move_to
 from myoe_agent.hardware.safety import (
     ActionGate,
     JointLimits,
@@ -125,3 +129,54 @@ def test_watchdog_needs_a_positive_timeout_and_expires():
     assert dog.expired(0.0)  # never fed
     dog.feed(1.0)
     assert not dog.expired(1.5) and dog.expired(1.51)
+
+
+class FakeArm:
+    """A backend whose joints go exactly where they are sent (or stay, when `stuck`)."""
+
+    def __init__(self, position, stuck=False):
+        self.position, self.stuck, self.sent = np.array(position, float), stuck, []
+
+    def read(self):
+        return JointReading(self.position.copy(), np.zeros(3), np.zeros(3))
+
+    def write(self, target):
+        self.sent.append(np.array(target))
+        if not self.stuck:
+            self.position = np.array(target)
+
+
+def test_move_to_goes_at_the_safe_speed_and_arrives():
+    arm, limiter = FakeArm([0.0, 0.0, 0.0]), SafetyLimiter(LIMITS, 0.01)
+    pose = np.array([0.05, -0.1, 0.4])
+    error = move_to(arm, limiter, pose, speed=0.5, tolerance=1e-6, timeout=5.0,
+                    stop=threading.Event())
+    assert error == ""
+    steps = np.abs(np.diff(np.array([np.zeros(3)] + arm.sent), axis=0))
+    assert steps.max() <= 0.5 * 0.01 + 1e-12  # never faster than the asked speed
+    np.testing.assert_allclose(arm.position, pose)
+
+
+def test_move_to_reports_a_blocked_joint_and_obeys_stop():
+    arm, limiter = FakeArm([0.0, 0.0, 0.0], stuck=True), SafetyLimiter(LIMITS, 0.01)
+    error = move_to(arm, limiter, np.array([0.0, 0.5, 0.0]), speed=1.0, tolerance=0.01,
+                    timeout=0.05, stop=threading.Event())
+    assert "b is +0.500 rad away" in error
+    stop = threading.Event()
+    stop.set()
+    assert "stopped" in move_to(arm, limiter, np.zeros(3) + 0.1, speed=1.0, tolerance=0.01,
+                                timeout=1.0, stop=stop)
+
+
+@pytest.mark.parametrize("lookahead", [1, 2, 3])
+def test_recovered_actions_are_positions_observed_later(lookahead):
+    recovered = RecoveredActions(SafetyLimiter(LIMITS, PERIOD), lookahead)
+    positions = [np.array([0.1 * t, 0.0, 9.0]) for t in range(6)]  # joint c beyond its limit
+    actions = {}
+    for t in range(1, 6):
+        for step, target in recovered.observe(t, positions[t], last=t == 5):
+            actions[step] = target
+    assert sorted(actions) == [0, 1, 2, 3, 4]
+    for step, target in actions.items():
+        np.testing.assert_allclose(target[:2], positions[min(step + lookahead, 5)][:2])
+        assert target[2] == 0.5  # clipped into the limits: a label the robot can take

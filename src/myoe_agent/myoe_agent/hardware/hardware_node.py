@@ -7,6 +7,7 @@ Interfaces (relative names, so a namespace can hold several robots), as the sim 
   pub  camera/<name>/image_raw (rgb8)         pub  /diagnostics (diagnostic_msgs/DiagnosticArray)
   srv  estop (std_srvs/Trigger)               srv  torque_enable (std_srvs/SetBool)
   srv  go_to_sleep (std_srvs/Trigger)         pub  demo_action (myoe_msgs/Action, teach mode)
+  srv  stats (myoe_msgs/Stats)
 
 Every tick: read the joints; apply the newest action of this episode through the safety layer
 (clamp to the limits and the step limit; hold once the watchdog expires); publish the
@@ -22,37 +23,29 @@ target (1: the next observation). Actions on `action` are ignored while teaching
 from __future__ import annotations
 
 import collections
-import enum
 import threading
 import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from myoe_msgs.msg import Action, Observation
-from myoe_msgs.srv import GetSpec, Reset
+from myoe_msgs.srv import GetSpec, Reset, Stats
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
 from std_srvs.srv import SetBool, Trigger
 
 from myoe_agent import conversions
-from myoe_agent.core.spec import RobotSpec
-from myoe_agent.hardware import messages, robot_config
-from myoe_agent.hardware.backend import HardwareTask, JointReading, RobotBackend, SerialFault
+from myoe_agent.hardware import messages, motion, robot_config
+from myoe_agent.hardware.backend import HardwareTask, JointReading, RobotBackend
+from myoe_agent.hardware.motion import RecoveredActions
 from myoe_agent.hardware.node_params import declare_hardware_params
 from myoe_agent.hardware.safety import ActionGate, SafetyLimiter, UnsafeActionError
+from myoe_agent.hardware.safety_services import Phase, SafetyServices
 from myoe_agent.nodes import qos
 
 
-class Phase(enum.Enum):
-    IDLE = "idle"              # no episode yet: holding, waiting for reset
-    RUNNING = "running"        # an episode: observations at the control rate
-    DONE = "done"              # the episode ended (is_last sent): holding, waiting for reset
-    TORQUE_OFF = "torque_off"  # e-stop or torque_enable false: nothing is commanded
-    FAULT = "fault"            # the serial link failed: nothing works until a restart
-
-
-class HardwareNode(Node):
+class HardwareNode(SafetyServices, Node):
     """Subclasses set `robot`, `config_package`, `config_file` and implement `open_backend` and
     `make_task` (and may add parameters in `declare_robot_parameters`)."""
 
@@ -79,18 +72,21 @@ class HardwareNode(Node):
         self.gate = ActionGate(SafetyLimiter(self.limits, self.period, self.p["speed_scale"]),
                                self.p["watchdog_timeout_s"])
         self.camera = self._open_camera()
-        self.spec = self._make_spec()
+        self.spec = robot_config.make_spec(self.robot, self.task, self.limits, self.p,
+                                           "" if self.camera is None else self.p["camera_name"])
 
         self.phase = Phase.IDLE
         self.fault_message = ""
         self.episode_id = time.time_ns() // 1_000_000  # ms since the epoch: unique per run
         self.step = 0
-        self.counts = collections.Counter()
+        self.counts = collections.Counter({k: 0 for k in (
+            "steps", "episodes", "rejected_actions", "stale_actions", "late_actions",
+            "serial_errors")})
         self._errors_in_a_row = 0
         self._rng = np.random.default_rng()
         self._lock = threading.RLock()  # episode state: ticks vs e-stop vs reset
         self._stop_motion = threading.Event()
-        self._teach_buffer: collections.deque[int] = collections.deque()
+        self.recovered = RecoveredActions(self.gate.limiter, self.p["teach_lookahead_steps"])
         self.last_reading: JointReading = self.backend.read()
         self.gate.start(time.monotonic(), self.last_reading.position)
 
@@ -113,6 +109,7 @@ class HardwareNode(Node):
                                               callback_group=urgent)
         self.srv_sleep = self.create_service(Trigger, "go_to_sleep", self.on_go_to_sleep,
                                              callback_group=control)
+        self.srv_stats = self.create_service(Stats, "stats", self.on_stats, callback_group=io)
         self.tmr_control = self.create_timer(self.period, self.on_tick, callback_group=control)
         self.tmr_diag = self.create_timer(self.p["diagnostics_period_s"], self.publish_diagnostics,
                                           callback_group=io)
@@ -184,19 +181,13 @@ class HardwareNode(Node):
         self._publish(self.pub_obs, msg)
         if self.pub_image is not None and msg.images:
             self._publish(self.pub_image, msg.images[0])
-        self.counts["observations"] += 1
+        self.counts["steps"] += 0 if first else 1
         return msg
 
     def _publish_recovered_actions(self, reading: JointReading, last: bool) -> None:
-        """Teaching: the position now is the target of the step `lookahead` ticks ago (of every
-        step still open, at the episode's end)."""
-        self._teach_buffer.append(self.step - 1)
-        target = np.clip(reading.position, self.limits.lower, self.limits.upper)
-        while self._teach_buffer and (last or self._teach_buffer[0]
-                                      <= self.step - self.p["teach_lookahead_steps"]):
+        for step, target in self.recovered.observe(self.step, reading.position, last):
             self._publish(self.pub_action, conversions.make_action(
-                target, episode_id=self.episode_id, step=self._teach_buffer.popleft(),
-                stamp=self._now()))
+                target, episode_id=self.episode_id, step=step, stamp=self._now()))
 
     def _finish(self) -> None:
         self.phase = Phase.DONE
@@ -223,13 +214,14 @@ class HardwareNode(Node):
         if self.teach:
             return  # our own recovered actions, or someone else's: the person drives
         if self.phase is not Phase.RUNNING or msg.episode_id != self.episode_id:
-            self.counts["actions_ignored"] += 1
+            self.counts["stale_actions"] += 1  # no episode, or another one's
             return
         try:
             values = conversions.action_to_array(msg, self.limits.size)
             self.gate.accept(values, time.monotonic())
+            self.counts["late_actions"] += int(msg.step < self.step)  # applied all the same
         except (conversions.ConversionError, UnsafeActionError) as err:
-            self.counts["actions_rejected"] += 1
+            self.counts["rejected_actions"] += 1
             self.get_logger().error(f"action for step {msg.step} rejected, not applied: {err}",
                                     throttle_duration_sec=1.0)
 
@@ -238,6 +230,17 @@ class HardwareNode(Node):
     def on_get_spec(self, request: GetSpec.Request, response: GetSpec.Response):
         response.spec = conversions.spec_to_msg(self.spec)
         return response
+
+    def on_stats(self, request: Stats.Request, response: Stats.Response):
+        values = self._counters()
+        response.keys, response.values = list(values), [float(v) for v in values.values()]
+        return response
+
+    def _counters(self) -> dict[str, int]:
+        values = {"episode_id": self.episode_id, "episode_step": self.step}
+        for extra in (self.counts, self.gate.counts, self.backend.stats):
+            values.update(extra)
+        return values
 
     def on_reset(self, request: Reset.Request, response: Reset.Response):
         refusal = self._refusal()
@@ -257,7 +260,7 @@ class HardwareNode(Node):
             self.task.reset(self._rng)
             self.episode_id += 1
             self.step = 0
-            self._teach_buffer.clear()
+            self.recovered.start()
             self.gate.start(time.monotonic(), self.last_reading.position)
             self.phase = Phase.RUNNING
             response.observation = self._publish_observation(self.last_reading, first=True)
@@ -265,148 +268,31 @@ class HardwareNode(Node):
         response.success, response.message = True, f"episode {self.episode_id} started"
         return response
 
-    def on_go_to_sleep(self, request: Trigger.Request, response: Trigger.Response):
-        refusal = self._refusal(allow_teach=True)
-        if refusal:
-            response.success, response.message = False, refusal
-            return response
-        self._end_running_episode("going to the sleep pose")
-        error = self.move_to(robot_config.pose(self.config, "sleep"), "the sleep pose")
-        response.success, response.message = not error, error or "at the sleep pose"
-        return response
-
-    def on_estop(self, request: Trigger.Request, response: Trigger.Response):
-        self.get_logger().error("E-STOP: torque off")
-        response.success, response.message = self._torque_off("e-stop")
-        return response
-
-    def on_torque_enable(self, request: SetBool.Request, response: SetBool.Response):
-        if not request.data:
-            response.success, response.message = self._torque_off("torque_enable false")
-            return response
-        if self.phase is Phase.FAULT:
-            response.success, response.message = False, self._refusal()
-            return response
-        with self._lock:
-            ok, _ = self._io(self.backend.set_torque, True)
-            if ok:
-                self._stop_motion.clear()
-                self.gate.start(time.monotonic(), self.last_reading.position)
-                self.phase = Phase.IDLE if self.phase is Phase.TORQUE_OFF else self.phase
-        response.success = ok
-        response.message = "torque on, holding" if ok else \
-            f"torque on failed: {self.fault_message}"
-        return response
-
-    def _torque_off(self, why: str) -> tuple[bool, str]:
-        self._stop_motion.set()  # a reset or sleep motion stops at its next period
-        try:
-            self.backend.set_torque(False)
-            ok, message = True, f"torque off ({why}); torque_enable true re-arms"
-        except SerialFault as err:
-            ok, message = False, f"torque off failed: {err}"
-        self._end_running_episode(why)
-        if self.phase is not Phase.FAULT:
-            self.phase = Phase.TORQUE_OFF
-        self.publish_diagnostics()
-        return ok, message
-
-    def _refusal(self, allow_teach: bool = False) -> str:
-        if self.phase is Phase.FAULT:
-            return (f"the driver is in a fault state: {self.fault_message}; fix the link and "
-                    "restart the driver")
-        if self.phase is Phase.TORQUE_OFF:
-            return "torque is off (e-stop): call torque_enable with data=true first"
-        return ""
-
     # --- motion at safe speed ----------------------------------------------------------------
 
     def move_to(self, pose: np.ndarray, what: str) -> str:
-        """Move to `pose` at reset_speed_rad_s; '' when there, else why not (timeout, e-stop,
-        serial fault). Blocks; the control timer shares this callback group."""
-        speed = np.minimum(self.p["reset_speed_rad_s"], self.limits.max_velocity)
-        deadline = time.monotonic() + self.p["reset_timeout_s"]
-        if self.teach:
-            self._io(self.backend.set_torque, True)
-        while True:
-            if self._stop_motion.is_set():
-                return f"moving to {what} was stopped (e-stop)"
-            with self._lock:
-                ok, reading = self._io(self.backend.read)
-                if not ok:
-                    return f"moving to {what} failed: {self.fault_message}"
-                self.last_reading = reading
-                self._publish(self.pub_joints, messages.joint_state(self.limits.names, reading,
-                                                                    self._now()))
-                error = pose - reading.position
-                if np.abs(error).max() <= self.p["reset_tolerance_rad"]:
-                    self.gate.start(time.monotonic(), pose)
-                    return ""
-                if time.monotonic() > deadline:
-                    worst = int(np.abs(error).argmax())
-                    return (f"{what} not reached within {self.p['reset_timeout_s']:g} s: "
-                            f"{self.limits.names[worst]} is {error[worst]:+.3f} rad away "
-                            "(blocked, or reset_speed_rad_s too low?)")
-                target, _ = self.gate.limiter.enforce(pose, reading.position, speed * self.period)
-                if not self._io(self.backend.write, target)[0]:
-                    return f"moving to {what} failed: {self.fault_message}"
-            time.sleep(self.period)
+        """Move to `pose` at reset_speed_rad_s; '' when there, else why not. Blocks; the
+        control timer shares this callback group, so no tick interleaves."""
+        if self.teach and not self._io(self.backend.set_torque, True)[0]:
+            return f"moving to {what} failed: {self.fault_message}"
 
-    # --- serial errors, diagnostics, shutdown -------------------------------------------------
+        def seen(reading: JointReading) -> None:
+            self.last_reading = reading
+            self._publish(self.pub_joints, messages.joint_state(self.limits.names, reading,
+                                                                self._now()))
 
-    def _io(self, call, *args) -> tuple[bool, object]:
-        """Run one backend call; a SerialFault is logged with its servo, counted, published as
-        a diagnostic, and after a lost link or too many in a row puts the node in FAULT.
-        Returns (True, the call's result) or (False, None) after a fault."""
-        try:
-            return True, call(*args)
-        except SerialFault as err:
-            self.counts["serial_errors"] += 1
-            self._errors_in_a_row += 1
-            where = f"servo {err.servo_id}" if err.servo_id is not None else self.backend.port
-            self.get_logger().error(f"serial error ({where}): {err}", throttle_duration_sec=1.0)
-            self.fault_message = str(err)
-            if err.link_lost or self._errors_in_a_row >= self.p["max_consecutive_errors"]:
-                self._enter_fault(err)
-            self.publish_diagnostics()
-            return False, None
+        ok, error = self._io(lambda: motion.move_to(
+            self.backend, self.gate.limiter, pose, speed=self.p["reset_speed_rad_s"],
+            tolerance=self.p["reset_tolerance_rad"], timeout=self.p["reset_timeout_s"],
+            stop=self._stop_motion, lock=self._lock, on_reading=seen))
+        if not ok:
+            return f"moving to {what} failed: {self.fault_message}"
+        if error:
+            return f"moving to {what}: {error}"
+        self.gate.start(time.monotonic(), pose)
+        return ""
 
-    def _enter_fault(self, err: SerialFault) -> None:
-        if self.phase is Phase.FAULT:
-            return
-        self._end_running_episode(f"serial fault: {err}")
-        self.phase = Phase.FAULT
-        self._stop_motion.set()
-        self.get_logger().error(
-            f"FAULT on {self.backend.port}: {err}. Commands stopped; the arm holds its last "
-            "target if it still has power. Check the USB cable, the adapter and the arm's power "
-            "supply, then restart the driver.")
-        try:  # a partly working bus still takes the hold
-            self.backend.write(self.last_reading.position)
-        except SerialFault:
-            pass
-
-    def _log_retry(self, text: str) -> None:
-        self.get_logger().warn(text, throttle_duration_sec=1.0)
-
-    def publish_diagnostics(self) -> None:
-        level, message = {Phase.FAULT: ("error", self.fault_message),
-                          Phase.TORQUE_OFF: ("warn", "torque off (e-stop)")}.get(
-            self.phase, ("ok", self.phase.value))
-        arm_level, arm_message = self.backend.health()
-        if level == "ok" and arm_level != "ok":
-            level, message = arm_level, arm_message
-        elif level == "ok" and self._errors_in_a_row:
-            level, message = "warn", f"serial errors: {self.fault_message}"
-        elif level == "ok" and self.phase is Phase.RUNNING and self.gate.holding:
-            message = "running, holding (no fresh action)"
-        values = dict(self.backend.info())
-        for extra in ({"phase": self.phase.value, "episode_id": self.episode_id,
-                       "step": self.step}, self.counts, self.gate.counts, self.backend.stats):
-            values.update(extra)
-        self._publish(self.pub_diag, messages.diagnostic(
-            f"{self.get_fully_qualified_name()}: {self.robot}", level, message,
-            self.backend.port, values, self._now()))
+    # --- shutdown ----------------------------------------------------------------------------
 
     def destroy_node(self) -> None:
         """Clean stop: end the episode, hold, then what shutdown_mode says; close the port."""
@@ -454,15 +340,3 @@ class HardwareNode(Node):
         except CameraError as err:
             self.get_logger().error(f"{err}; sending a black image", throttle_duration_sec=2.0)
             return np.zeros((self.p["image_height"], self.p["image_width"], 3), np.uint8)
-
-    def _make_spec(self) -> RobotSpec:
-        lower, upper = tuple(self.limits.lower.tolist()), tuple(self.limits.upper.tolist())
-        return RobotSpec(
-            robot=self.robot, task=self.task.name, goal_description=self.task.goal_description,
-            state_dim=len(self.task.state_names), state_names=self.task.state_names,
-            camera_names=(self.p["camera_name"],) if self.camera else (),
-            image_height=self.p["image_height"], image_width=self.p["image_width"],
-            goal_dim=self.task.goal_dim, action_dim=self.limits.size, action_low=lower,
-            action_high=upper, control_rate_hz=self.p["control_rate_hz"],
-            max_episode_steps=self.p["max_episode_steps"], joint_names=self.limits.names,
-            joint_lower=lower, joint_upper=upper)

@@ -1,5 +1,6 @@
 """The per-robot YAML of a driver package: joints (name, servo id, limits, speed), named poses
-(sleep, reset, ...) and the arm's fixed settings. Runtime settings are ROS parameters instead."""
+(sleep, reset, ...) and the arm's fixed settings; and the RobotSpec a driver builds from it.
+Runtime settings are ROS parameters instead."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from myoe_agent.core.spec import RobotSpec
+from myoe_agent.hardware.backend import HardwareTask
 from myoe_agent.hardware.safety import JointLimits
 
 
@@ -48,3 +51,18 @@ def pose_or_override(config: dict[str, Any], name: str, override: list[float]) -
     if len(override):
         return config["limits"].require_inside(list(override), f"parameter pose {name!r}")
     return pose(config, name)
+
+
+def make_spec(robot: str, task: HardwareTask, limits: JointLimits, p: dict[str, Any],
+              camera: str = "") -> RobotSpec:
+    """The RobotSpec of a hardware driver: joint position targets as actions (bounded by the
+    joint limits), the task's state and goal, one camera when `camera` names it."""
+    lower, upper = tuple(limits.lower.tolist()), tuple(limits.upper.tolist())
+    return RobotSpec(
+        robot=robot, task=task.name, goal_description=task.goal_description,
+        state_dim=len(task.state_names), state_names=task.state_names,
+        camera_names=(camera,) if camera else (), image_height=p["image_height"],
+        image_width=p["image_width"], goal_dim=task.goal_dim, action_dim=limits.size,
+        action_low=lower, action_high=upper, control_rate_hz=p["control_rate_hz"],
+        max_episode_steps=p["max_episode_steps"], joint_names=limits.names, joint_lower=lower,
+        joint_upper=upper)
