@@ -1,0 +1,107 @@
+rosbag2_bagfile_information:
+  compression_format: ''
+  compression_mode: ''
+  custom_data:
+    myoe.episodes: '[{"actions": 127, "boundary": "flags", "bytes": 91525, "complete": true, "end": "success_cut", "end_ns": 1797274452568538065, "episode_id": 2, "file": "window-close-v3_0.mcap", "first_step": 0, "index": 0, "last_step": 95, "messages": 351, "observations": 96, "problem": "", "start_ns": 1797274450238786856, "success": true}, {"actions": 124, "boundary": "flags", "bytes": 89130, "complete": true, "end": "success_cut", "end_ns": 1797274462662217455, "episode_id": 3, "file": "window-close-v3_1.mcap", "first_step": 0, "index": 1, "last_step": 92, "messages": 341, "observations": 93, "problem": "", "start_ns": 1797274460485832071, "success": true}, {"actions": 125, "boundary": "flags", "bytes": 89175, "complete": true, "end": "success_cut", "end_ns": 1797274470277370410, "episode_id": 4, "file": "window-close-v3_2.mcap", "first_step": 0, "index": 2, "last_step": 92, "messages": 342, "observations": 93, "problem": "", "start_ns": 1797274468304515460, "success": true}, {"actions": 128, "boundary": "flags", "bytes": 88840, "complete": true, "end": "success_cut", "end_ns": 1797274478874510447, "episode_id": 5, "file": "window-close-v3_3.mcap", "first_step": 0, "index": 3, "last_step": 90, "messages": 347, "observations": 91, "problem": "", "start_ns": 1797274476575336681, "success": true}, {"actions": 134, "boundary": "flags", "bytes": 90236, "complete": true, "end": "success_cut", "end_ns": 1797274488073329661, "episode_id": 6, "file": "window-close-v3_4.mcap", "first_step": 0, "index": 4, "last_step": 91, "messages": 360, "observations": 92, "problem": "", "start_ns": 1797274486138103981, "success": true}]'
+    myoe.format: myoe-demo-bag-1
+    myoe.robot: metaworld
+    myoe.spec: '{"action_dim": 4, "action_high": [1.0, 1.0, 1.0, 1.0], "action_low": [-1.0, -1.0, -1.0, -1.0], "camera_names": ["corner2"], "control_rate_hz": 0.0, "goal_description": "window close", "goal_dim": 0, "image_height": 64, "image_width": 64, "joint_lower": [-3.050299882888794, -3.799999952316284, -3.04259991645813, -3.0439000129699707, -2.976099967956543, -2.976099967956543, -4.712399959564209], "joint_names": ["right_j0", "right_j1", "right_j2", "right_j3", "right_j4", "right_j5", "right_j6"], "joint_upper": [3.050299882888794, -0.5, 3.04259991645813, 3.0439000129699707, 2.976099967956543, 2.976099967956543, 4.712399959564209], "max_episode_steps": 500, "robot": "metaworld", "state_dim": 39, "state_names": ["hand_x", "hand_y", "hand_z", "gripper", "object_0", "object_1", "object_2", "object_3", "object_4", "object_5", "object_6", "object_7", "object_8", "object_9", "object_10", "object_11", "object_12", "object_13", "prev_hand_x", "prev_hand_y", "prev_hand_z", "prev_gripper", "prev_object_0", "prev_object_1", "prev_object_2", "prev_object_3", "prev_object_4", "prev_object_5", "prev_object_6", "prev_object_7", "prev_object_8", "prev_object_9", "prev_object_10", "prev_object_11", "prev_object_12", "prev_object_13", "goal_x", "goal_y", "goal_z"], "task": "window-close-v3"}'
+    myoe.task: window-close-v3
+    myoe.topics: '{"action": "/record_demos_8310/action", "observation": "/record_demos_8310/observation"}'
+  duration:
+    nanoseconds: 37834542805
+  files:
+  - duration:
+      nanoseconds: 2329751209
+    message_count: 351
+    path: window-close-v3_0.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1797274450238786856
+  - duration:
+      nanoseconds: 2176385384
+    message_count: 341
+    path: window-close-v3_1.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1797274460485832071
+  - duration:
+      nanoseconds: 1972854950
+    message_count: 342
+    path: window-close-v3_2.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1797274468304515460
+  - duration:
+      nanoseconds: 2299173766
+    message_count: 347
+    path: window-close-v3_3.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1797274476575336681
+  - duration:
+      nanoseconds: 1935225680
+    message_count: 360
+    path: window-close-v3_4.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1797274486138103981
+  message_count: 1741
+  relative_file_paths:
+  - window-close-v3_0.mcap
+  - window-close-v3_1.mcap
+  - window-close-v3_2.mcap
+  - window-close-v3_3.mcap
+  - window-close-v3_4.mcap
+  ros_distro: jazzy
+  starting_time:
+    nanoseconds_since_epoch: 1797274450238786856
+  storage_identifier: mcap
+  topics_with_message_count:
+  - message_count: 465
+    topic_metadata:
+      name: /record_demos_8310/observation
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: myoe_msgs/msg/Observation
+      type_description_hash: RIHS01_bdeeba590db72ce625fcca20237e91e582fb27aabf1f50cfe7c824acffd76a66
+  - message_count: 638
+    topic_metadata:
+      name: /record_demos_8310/action
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: myoe_msgs/msg/Action
+      type_description_hash: RIHS01_92f437d3364619fcd998200fe978eeebd052aa6254c883e8d36b442b77118f88
+  - message_count: 638
+    topic_metadata:
+      name: /record_demos_8310/joint_states
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: sensor_msgs/msg/JointState
+      type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+  version: 9
