@@ -214,8 +214,12 @@ class LearnerNode(Node):
         self._stop.set()
         if self._thread is not None:
             self._thread.join()
-        if self.agent is not None and hasattr(self, "metrics"):
+            self._thread = None
             self.metrics.close()
+
+    def destroy_node(self) -> None:
+        self.stop()
+        super().destroy_node()
 
     def on_stats(self, request: Stats.Request, response: Stats.Response):
         stats = dict(self.counters, weights_version=self.version)
@@ -235,9 +239,8 @@ def main(args=None) -> None:
         pass
     finally:
         if node is not None:
-            node.stop()
             code = 1 if node.failed else 0
-            node.destroy_node()
+            node.destroy_node()  # stops training and checkpoints first
         rclpy.try_shutdown()
     raise SystemExit(code)
 
