@@ -26,7 +26,7 @@ class SafetyServices:
     """estop, torque_enable, go_to_sleep; serial fault handling; diagnostics."""
 
     def on_go_to_sleep(self, request: Trigger.Request, response: Trigger.Response):
-        refusal = self._refusal(allow_teach=True)
+        refusal = self._refusal()
         if refusal:
             response.success, response.message = False, refusal
             return response
@@ -71,7 +71,7 @@ class SafetyServices:
         self.publish_diagnostics()
         return ok, message
 
-    def _refusal(self, allow_teach: bool = False) -> str:
+    def _refusal(self) -> str:
         if self.phase is Phase.FAULT:
             return (f"the driver is in a fault state: {self.fault_message}; fix the link and "
                     "restart the driver")
