@@ -8,13 +8,14 @@ import json
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
+from rclpy.serialization import serialize_message
+from rosbags.rosbag2 import StoragePlugin, Writer
+from std_msgs.msg import String
+
 from myoe_agent.bags import converter, synthetic, typestore
 from myoe_agent.bags.errors import BagError
 from myoe_agent.bags.recording import RecorderOptions
 from myoe_agent.tools import bag_to_episodes
-from rclpy.serialization import serialize_message
-from rosbags.rosbag2 import StoragePlugin, Writer
-from std_msgs.msg import String
 
 SPEC = synthetic.small_spec()
 

@@ -10,14 +10,14 @@ import pytest
 from ament_index_python.packages import get_package_share_directory
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from myoe_agent.bags import converter, synthetic, typestore
-from myoe_agent.bags.recording import RecorderOptions
-from myoe_agent.core.episode_io import load_episode
-from myoe_agent.core.spec import RobotSpec
 from rosbags.highlevel import AnyReader
 from ruamel.yaml import YAML
 
 from myoe_agent import conversions
+from myoe_agent.bags import converter, synthetic, typestore
+from myoe_agent.bags.recording import RecorderOptions
+from myoe_agent.core.episode_io import load_episode
+from myoe_agent.core.spec import RobotSpec
 
 SPEC = synthetic.small_spec()
 
@@ -191,9 +191,10 @@ def test_skip_episodes_leaves_out_the_first_ones(tmp_path):
 
 
 def test_service_boundaries_record_between_start_and_stop(tmp_path):
+    from rclpy.serialization import serialize_message
+
     from myoe_agent.bags.recording import Recorder, bag_custom_data
     from myoe_agent.bags.writer import EpisodeBagWriter
-    from rclpy.serialization import serialize_message
 
     stream = synthetic.episode_stream(SPEC, 4, 20, seed=5, success_from=15)
     writer = EpisodeBagWriter(tmp_path / "teach", {"/observation": typestore.OBSERVATION,

@@ -7,14 +7,14 @@ and scripted expert is in test_demos_sim.py.)"""
 import json
 
 import numpy as np
+from myoe_msgs.srv import Sample, Stats
+from rclpy.parameter import Parameter
+from test_record_demo import SPEC, FakeRobot
+
 from myoe_agent.bags import synthetic
 from myoe_agent.nodes.record_demo import RecordDemoNode
 from myoe_agent.nodes.replay_server import ReplayServerNode
 from myoe_agent.tools.bag_to_episodes import convert_bags
-from rclpy.parameter import Parameter
-from test_record_demo import SPEC, FakeRobot
-
-from myoe_msgs.srv import Sample, Stats
 
 
 def test_published_demos_reach_the_replay_server(ros, tmp_path):

@@ -9,16 +9,16 @@ import threading
 
 import numpy as np
 import pytest
-from myoe_agent.bags import converter
-from myoe_agent.nodes.replay_server import ReplayServerNode
-from myoe_agent.tools import record_demos
-from myoe_agent.tools.bag_to_episodes import convert_bags
+from myoe_msgs.msg import Action, Observation
+from myoe_msgs.srv import Sample
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from myoe_msgs.msg import Action, Observation
-from myoe_msgs.srv import Sample
+from myoe_agent.bags import converter
+from myoe_agent.nodes.replay_server import ReplayServerNode
+from myoe_agent.tools import record_demos
+from myoe_agent.tools.bag_to_episodes import convert_bags
 
 pytest.importorskip("myoe_sim_bridge.sim_bridge_node")
 pytest.importorskip("myoe_sim_bridge.expert_node")

@@ -9,16 +9,16 @@ import sys
 import time
 
 import numpy as np
-from myoe_agent.bags import converter, synthetic
-from myoe_agent.bags.metadata import KEY_EPISODES, custom_json, read_metadata
-from myoe_agent.nodes.record_demo import RecordDemoNode
+from myoe_msgs.msg import Action, Observation
+from myoe_msgs.srv import GetSpec
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from myoe_agent import conversions
-from myoe_msgs.msg import Action, Observation
-from myoe_msgs.srv import GetSpec
+from myoe_agent.bags import converter, synthetic
+from myoe_agent.bags.metadata import KEY_EPISODES, custom_json, read_metadata
+from myoe_agent.nodes.record_demo import RecordDemoNode
 
 SPEC = synthetic.small_spec()
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)

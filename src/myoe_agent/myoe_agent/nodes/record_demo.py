@@ -15,6 +15,8 @@ import datetime
 from pathlib import Path
 
 import rclpy
+from myoe_msgs.msg import Action, Observation
+from myoe_msgs.srv import GetSpec
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -29,8 +31,6 @@ from myoe_agent.bags.recording import Recorder, RecorderOptions, bag_custom_data
 from myoe_agent.bags.typestore import ACTION, IMAGE, JOINT_STATE, OBSERVATION
 from myoe_agent.bags.writer import EpisodeBagWriter
 from myoe_agent.core.spec import RobotSpec
-from myoe_msgs.msg import Action, Observation
-from myoe_msgs.srv import GetSpec
 
 # Deep reader queues: a recorder that falls behind for a moment must not lose messages (DDS
 # drops the oldest unread sample of a full KEEP_LAST queue; 1000 observations are ~12 MB).
@@ -196,18 +196,22 @@ class RecordDemoNode(Node):
 
 def main(args=None) -> None:
     rclpy.init(args=args)
-    node = None
+    node, code = None, 0
     try:
         node = RecordDemoNode()
         while rclpy.ok() and not node.finished:
             rclpy.spin_once(node, timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except ValueError as err:  # bad parameters, or a bag that cannot be written
+        rclpy.logging.get_logger("record_demo").fatal(str(err))
+        code = 1
     finally:
         if node is not None:
             node.close()
             node.destroy_node()
         rclpy.try_shutdown()
+    raise SystemExit(code)
 
 
 if __name__ == "__main__":
