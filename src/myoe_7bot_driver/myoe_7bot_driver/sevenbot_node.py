@@ -8,6 +8,8 @@ mode: the arm goes limp and a person can move it.
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
@@ -82,9 +84,9 @@ class SevenBotNode(HardwareNode):
                          self.reward_type, self.task_name)
 
 
-def main(args=None) -> None:
+def main(args=None) -> int:
     rclpy.init(args=args)
-    node = None
+    node, status = None, 0
     try:
         node = SevenBotNode()
         executor = MultiThreadedExecutor(num_threads=3)
@@ -92,13 +94,15 @@ def main(args=None) -> None:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (SerialFault, ValueError) as err:
-        print(f"sevenbot_driver: {err}", flush=True)
+    except (SerialFault, ValueError) as err:  # the start-up checks: missing servos, bad parameters
+        print(f"sevenbot_driver: {err}", file=sys.stderr, flush=True)
+        status = 1
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    return status
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -12,6 +12,8 @@ Beyond the shared interface:
 
 from __future__ import annotations
 
+import sys
+
 import rclpy
 from myoe_msgs.srv import RebootServo
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
@@ -86,9 +88,9 @@ class Px100Node(HardwareNode):
         return response
 
 
-def main(args=None) -> None:
+def main(args=None) -> int:
     rclpy.init(args=args)
-    node = None
+    node, status = None, 0
     try:
         node = Px100Node()
         executor = MultiThreadedExecutor(num_threads=3)
@@ -96,13 +98,15 @@ def main(args=None) -> None:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (SerialFault, ValueError) as err:
-        print(f"px100_driver: {err}", flush=True)
+    except (SerialFault, ValueError) as err:  # the start-up checks: missing servos, bad parameters
+        print(f"px100_driver: {err}", file=sys.stderr, flush=True)
+        status = 1
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    return status
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

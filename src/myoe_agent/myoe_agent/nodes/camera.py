@@ -7,6 +7,8 @@ its own; a hardware driver can also open one itself (its camera_device parameter
 
 from __future__ import annotations
 
+import sys
+
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -58,21 +60,23 @@ class CameraNode(Node):
         super().destroy_node()
 
 
-def main(args=None) -> None:
+def main(args=None) -> int:
     rclpy.init(args=args)
-    node = None
+    node, status = None, 0
     try:
         node = CameraNode()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (CameraError, ValueError) as err:
-        print(f"camera: {err}", flush=True)
+    except (CameraError, ValueError) as err:  # no camera, bad parameters
+        print(f"camera: {err}", file=sys.stderr, flush=True)
+        status = 1
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    return status
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
