@@ -1,0 +1,379 @@
+"""Agent configuration: one frozen dataclass per component, presets and agents as small overlays.
+
+`load_config(preset, agent, overrides)` starts from the dataclass defaults, applies the preset's
+overlay (model sizes, batch, rates), then the agent's overlay (which parts of the method are on),
+then the caller's overrides (nested dicts or dotted keys: {"ssm.deter": 128}). Defaults follow the
+paper where it gives a number and the reference implementation (NACLab's JAX code, itself built
+on DreamerV3) where the paper is silent; options name their source in a comment.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from collections.abc import Mapping
+from typing import Any
+
+NORMS = ("layer", "rms", "none")
+ACTS = ("silu", "elu", "relu", "gelu", "tanh")
+
+
+@dataclasses.dataclass(frozen=True)
+class EncoderConfig:
+    """Observation encoder: an MLP over the state (and goal) vector, a CNN over the images."""
+
+    mlp_units: int = 256
+    mlp_layers: int = 2
+    cnn_depth: int = 32
+    cnn_mults: tuple[int, ...] = (1, 2, 4, 8)  # one stride-2 conv per entry: 64 px -> 4 px
+    cnn_kernel: int = 4
+    symlog: bool = True  # squash vector inputs (DreamerV3)
+    include_goal: bool = True  # the goal vector is also an observation of the world model
+    norm: str = "layer"
+    act: str = "silu"
+
+
+@dataclasses.dataclass(frozen=True)
+class QueryConfig:
+    """The goal / query g^theta (paper eq. 2, 5): learnable vector plus optional goal encoders."""
+
+    learnable_dim: int = 32  # the learnable goal vector; 0 turns it off
+    goal_vector: bool = True  # encode the goal vector when the robot has one
+    goal_image_keys: tuple[str, ...] = ()  # e.g. ("image/goal",): images that show the goal
+    units: int = 64
+    layers: int = 1
+    cnn_depth: int = 16
+
+
+@dataclasses.dataclass(frozen=True)
+class SSMConfig:
+    """The QMoP-SSM (paper eq. 2-6)."""
+
+    deter: int = 256  # GRU state h
+    hidden: int = 256
+    blocks: int = 1  # block-diagonal GRU (DreamerV3 / reference use 8 at large sizes)
+    # "dreamer": normalised (block) GRU stepped in Python; "torch_gru": torch's fused GRU, one
+    # native call per sequence when the posterior is "absolute" (fast on CPU)
+    core: str = "dreamer"
+    # "filter": the paper's q(s_t | o_t, h_t); "absolute": q(s_t | o_t), DreamerV3's and the
+    # reference's `absolute` option, which takes the posterior out of the recurrence
+    posterior: str = "filter"
+    latent: str = "discrete"  # "discrete" (one-hot categoricals) or "gaussian"
+    stoch: int = 16  # discrete: number of categoricals; gaussian: latent size
+    classes: int = 16
+    unimix: float = 0.01
+    min_std: float = 0.1  # gaussian latents
+    preference: bool = True  # the preference branch (off: plain RSSM, the Drm-BC baseline)
+    # "shared": the paper's p(s^p_t | s^p_{t-1}, g, h_{t-1}) on the shared GRU state h;
+    # "separate": the reference's own preference GRU state driven by the query embedding.
+    preference_core: str = "shared"
+    mixture: int = 2  # M preference priors (reference config: 2)
+    posterior_query: bool = False  # reference: preference posterior also sees the query
+    norm: str = "layer"
+    act: str = "silu"
+
+
+@dataclasses.dataclass(frozen=True)
+class HeadsConfig:
+    """Decoder, reward, continue, value and policy heads."""
+
+    units: int = 256
+    layers: int = 2
+    decoder_units: int = 256
+    decoder_layers: int = 2
+    decode_images: bool = True
+    reward_loss: str = "mse"  # "mse" or "symlog_mse"
+    policy_min_std: float = 0.1
+    policy_max_std: float = 1.0
+    norm: str = "layer"
+    act: str = "silu"
+
+
+@dataclasses.dataclass(frozen=True)
+class WorldModelLossConfig:
+    """Free-energy loss (paper eq. 4a-4f) and the mixture objective (eq. 6), with scales."""
+
+    rec: float = 1.0
+    rew: float = 1.0
+    con: float = 1.0
+    dyn: float = 1.0  # DreamerV3 dyn/rep split of eq. 4c (reference scales)
+    rep: float = 0.1
+    prefdyn: float = 1.0  # eq. 4e, same split
+    prefrep: float = 0.1
+    dist: float = 1.0  # eq. 4f
+    mixture: float = 0.1  # eq. 6
+    free_nats: float = 1.0
+    distance: str = "neg_cosine"  # eq. 4f's D: "mse", "neg_cosine" or "l1"
+    # "paper": m_t * D[q(s^p) || sg q(s^o)];  "reference": -rho * (cos(post) + cos(prior))
+    distance_form: str = "paper"
+    mixture_alpha: float = 0.1  # eq. 6 alpha
+    # "sample": the paper's alpha * ||s_bar||_2;  "logits": the reference's alpha * sum(logits^2)
+    mixture_l2: str = "sample"
+
+
+@dataclasses.dataclass(frozen=True)
+class BehaviourConfig:
+    """Imagination, preference-regret reward, returns and actor-critic (paper eq. 7-13)."""
+
+    horizon: int = 15
+    imag_starts: int = 0  # replayed states to imagine from; 0: all B*T
+    discount: float = 0.997  # 1 - 1/333 (reference discount horizon 333)
+    lam: float = 0.95
+    reward_scale: float = 1.0  # eq. 9: r^o
+    regret_scale: float = 1.0  # eq. 9: (r^p - r^o); paper 1.0, reference 0.5
+    state_entropy_scale: float = 3e-4  # eq. 9: alpha H[p(s^o)]
+    actor_entropy: float = 3e-4  # eq. 13b alpha
+    expert_scale: float = 0.5  # eq. 13c beta
+    expert_mask: str = "expert"  # "expert" (paper: is_expert) or "positive" (expert or rho > 0)
+    expert_sample: bool = True  # eq. 13c compares a sample a ~ pi (paper) or the policy mean
+    slow_value_reg: float = 1.0  # eq. 12 alpha (paper gives no value; reference 1.0)
+    slow_value_rate: float = 0.02  # EMA rate of the target value network
+    slow_target: bool = False  # bootstrap TD with V' (reference) instead of V (paper eq. 10)
+    return_norm: bool = True  # DreamerV3 percentile scaling of advantages (reference)
+    repval: float = 0.0  # reference's value loss on replayed states (0.3 there); paper: off
+    policy_scale: float = 1.0
+    value_scale: float = 1.0
+    bc_grad_to_model: bool = True  # reference: the expert term also trains the world model
+
+
+@dataclasses.dataclass(frozen=True)
+class BCConfig:
+    """The MBC baselines: behaviour cloning on expert and the agent's own successful steps."""
+
+    kind: str = "mlp"  # "mlp" (MBC), "rnn" (MBC-RNN), "vae" (MBC-VAE)
+    units: int = 256
+    layers: int = 2
+    latent: int = 8  # MBC-VAE action latent
+    kl_scale: float = 0.5
+    positive_only_expert: bool = False  # True: clone expert steps only
+
+
+@dataclasses.dataclass(frozen=True)
+class OptimConfig:
+    lr: float = 3e-4
+    eps: float = 1e-6
+    clip: str = "agc"  # "agc" (adaptive gradient clipping, reference 0.3) or "norm"
+    clip_value: float = 0.3
+    warmup: int = 0
+    weight_decay: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class RuntimeConfig:
+    batch_size: int = 16
+    sequence_length: int = 64
+    train_ratio: float = 32.0  # replayed steps per environment step (reference 32)
+    positive_batches: bool = True  # one more update on a batch of the positive table
+    autocast: str = "bf16"  # "bf16" or "none"
+    act_autocast: bool = False  # acting is faster in fp32 at batch 1
+    channels_last: bool = True
+
+
+@dataclasses.dataclass(frozen=True)
+class AgentConfig:
+    agent: str = "myoe"
+    preset: str = "cpu"
+    encoder: EncoderConfig = EncoderConfig()
+    query: QueryConfig = QueryConfig()
+    ssm: SSMConfig = SSMConfig()
+    heads: HeadsConfig = HeadsConfig()
+    wm_loss: WorldModelLossConfig = WorldModelLossConfig()
+    behaviour: BehaviourConfig = BehaviourConfig()
+    bc: BCConfig = BCConfig()
+    optim: OptimConfig = OptimConfig()
+    runtime: RuntimeConfig = RuntimeConfig()
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+    @property
+    def is_bc(self) -> bool:
+        return self.agent.startswith("mbc")
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> AgentConfig:
+        return _build(cls, data, "")
+
+
+def config_hash(config: AgentConfig) -> str:
+    """A stable short hash of every setting (same config, same hash, across processes)."""
+    return hashlib.sha256(config.to_json().encode()).hexdigest()[:16]
+
+
+PRESETS: dict[str, dict[str, Any]] = {
+    # Unit tests: seconds.
+    "tiny": {
+        "encoder": {"mlp_units": 32, "mlp_layers": 1, "cnn_depth": 4},
+        "query": {"learnable_dim": 8, "units": 16, "cnn_depth": 4},
+        "ssm": {"deter": 32, "hidden": 32, "stoch": 4, "classes": 4},
+        "heads": {"units": 32, "layers": 1, "decoder_units": 32, "decoder_layers": 1},
+        "behaviour": {"horizon": 5},
+        "bc": {"units": 32, "layers": 1, "latent": 4},
+        "optim": {"lr": 1e-3},
+        "runtime": {"batch_size": 4, "sequence_length": 16, "autocast": "none"},
+    },
+    # The default: state observations, learns a Meta-World task in minutes on 2 cores.
+    "cpu": {
+        "ssm": {"deter": 256, "hidden": 256, "stoch": 16, "classes": 16},
+        "behaviour": {"imag_starts": 256},
+    },
+    # 64x64 camera, small, for a CPU smoke run.
+    "pixels_cpu": {
+        "encoder": {"cnn_depth": 16, "cnn_mults": (1, 2, 3, 4)},
+        "ssm": {"deter": 128, "hidden": 128, "stoch": 16, "classes": 8},
+        "heads": {"units": 128, "decoder_units": 128},
+        "behaviour": {"imag_starts": 128},
+    },
+    # The paper's ~12M-parameter pixel model (reference "12m": deter 2048, hidden 256,
+    # 16x16 latents, 8 GRU blocks), with the reference's optimiser; a GPU job.
+    "paper_12m": {
+        "encoder": {"mlp_units": 256, "mlp_layers": 3, "cnn_depth": 32, "cnn_mults": (2, 3, 4, 4),
+                    "norm": "rms"},
+        "query": {"learnable_dim": 256, "units": 256},
+        "ssm": {"deter": 2048, "hidden": 256, "blocks": 8, "stoch": 16, "classes": 16,
+                "norm": "rms"},
+        "heads": {"units": 256, "layers": 1, "decoder_units": 256, "decoder_layers": 3,
+                  "norm": "rms"},
+        "optim": {"lr": 6e-5, "clip": "agc", "clip_value": 0.3, "warmup": 1000, "eps": 1e-20},
+        "runtime": {"batch_size": 16, "sequence_length": 64},
+    },
+}
+
+AGENTS: dict[str, dict[str, Any]] = {
+    "myoe": {},
+    # Drm-BC: no preference branch; intrinsic reward is reward plus state entropy.
+    "dreamer_bc": {
+        "ssm": {"preference": False},
+        "wm_loss": {"prefdyn": 0.0, "prefrep": 0.0, "dist": 0.0, "mixture": 0.0},
+        "behaviour": {"regret_scale": 0.0},
+    },
+    "mbc": {"bc": {"kind": "mlp"}},
+    "mbc_rnn": {"bc": {"kind": "rnn"}},
+    "mbc_vae": {"bc": {"kind": "vae"}},
+}
+
+
+def load_config(preset: str = "cpu", agent: str = "myoe",
+                overrides: Mapping[str, Any] | None = None) -> AgentConfig:
+    """The config of `preset` for `agent`, with `overrides` (nested or dotted keys) on top."""
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; valid presets: {sorted(PRESETS)}")
+    if agent not in AGENTS:
+        raise ValueError(f"unknown agent {agent!r}; valid agents: {sorted(AGENTS)}")
+    data: dict[str, Any] = {"agent": agent, "preset": preset}
+    for layer in (PRESETS[preset], AGENTS[agent], _nest(overrides or {})):
+        _merge(data, layer)
+    return AgentConfig.from_dict(data)
+
+
+def _nest(flat: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in flat.items():
+        parts = key.split(".")
+        node = out
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ValueError(f"override {key!r} conflicts with another override")
+        if isinstance(value, Mapping):
+            _merge(node.setdefault(parts[-1], {}), _nest(value))
+        else:
+            node[parts[-1]] = value
+    return out
+
+
+def _merge(into: dict[str, Any], layer: Mapping[str, Any]) -> None:
+    for key, value in layer.items():
+        if isinstance(value, Mapping):
+            node = into.setdefault(key, {})
+            if not isinstance(node, dict):
+                raise ValueError(f"config key {key!r} is not a section")
+            _merge(node, value)
+        else:
+            into[key] = value
+
+
+def _build(cls: type, data: Mapping[str, Any], where: str) -> Any:
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ValueError(f"unknown config keys {[where + k for k in unknown]}; "
+                         f"valid keys in {where or 'the top level'}: {sorted(fields)}")
+    kwargs: dict[str, Any] = {}
+    for name, value in data.items():
+        default = fields[name].default
+        if dataclasses.is_dataclass(default):
+            if not isinstance(value, Mapping):
+                raise ValueError(f"config section {where + name!r} needs a mapping")
+            kwargs[name] = _build(type(default), value, f"{where}{name}.")
+        else:
+            kwargs[name] = _coerce(value, default, where + name)
+    return cls(**kwargs)
+
+
+def _coerce(value: Any, default: Any, name: str) -> Any:
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ValueError(f"config {name!r} needs true/false, got {value!r}")
+        return value
+    if isinstance(default, tuple):
+        if not isinstance(value, (list, tuple)):
+            raise ValueError(f"config {name!r} needs a list, got {value!r}")
+        return tuple(value)
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if not isinstance(value, type(default)) or isinstance(value, bool) != isinstance(default,
+                                                                                   bool):
+        raise ValueError(f"config {name!r} needs a {type(default).__name__}, got {value!r}")
+    return value
+
+
+def _check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ValueError(f"config {name} is {value!r}; valid values: {list(choices)}")
+
+
+def _validate(c: AgentConfig) -> None:
+    _check_choice("agent", c.agent, tuple(AGENTS))
+    for section in (c.encoder, c.ssm, c.heads):
+        _check_choice("norm", section.norm, NORMS)
+        _check_choice("act", section.act, ACTS)
+    _check_choice("ssm.latent", c.ssm.latent, ("discrete", "gaussian"))
+    _check_choice("ssm.preference_core", c.ssm.preference_core, ("shared", "separate"))
+    _check_choice("ssm.core", c.ssm.core, ("dreamer", "torch_gru"))
+    _check_choice("ssm.posterior", c.ssm.posterior, ("filter", "absolute"))
+    if c.ssm.core == "torch_gru" and c.ssm.blocks != 1:
+        raise ValueError("ssm.core 'torch_gru' has no blocks; set ssm.blocks to 1")
+    _check_choice("heads.reward_loss", c.heads.reward_loss, ("mse", "symlog_mse"))
+    _check_choice("wm_loss.distance", c.wm_loss.distance, ("mse", "neg_cosine", "l1"))
+    _check_choice("wm_loss.distance_form", c.wm_loss.distance_form, ("paper", "reference"))
+    _check_choice("wm_loss.mixture_l2", c.wm_loss.mixture_l2, ("sample", "logits"))
+    _check_choice("behaviour.expert_mask", c.behaviour.expert_mask, ("expert", "positive"))
+    _check_choice("bc.kind", c.bc.kind, ("mlp", "rnn", "vae"))
+    _check_choice("optim.clip", c.optim.clip, ("agc", "norm", "none"))
+    _check_choice("runtime.autocast", c.runtime.autocast, ("bf16", "none"))
+    positive = {"ssm.deter": c.ssm.deter, "ssm.hidden": c.ssm.hidden, "ssm.stoch": c.ssm.stoch,
+                "ssm.classes": c.ssm.classes, "ssm.mixture": c.ssm.mixture,
+                "ssm.blocks": c.ssm.blocks, "behaviour.horizon": c.behaviour.horizon,
+                "runtime.batch_size": c.runtime.batch_size,
+                "runtime.sequence_length": c.runtime.sequence_length,
+                "encoder.mlp_units": c.encoder.mlp_units, "heads.units": c.heads.units}
+    for name, value in positive.items():
+        if value <= 0:
+            raise ValueError(f"config {name} must be positive, got {value}")
+    if c.ssm.deter % c.ssm.blocks:
+        raise ValueError(f"ssm.deter ({c.ssm.deter}) must be divisible by ssm.blocks "
+                         f"({c.ssm.blocks})")
+    if not 0.0 <= c.behaviour.lam <= 1.0 or not 0.0 <= c.behaviour.discount <= 1.0:
+        raise ValueError("behaviour.lam and behaviour.discount must lie in [0, 1]")
+    if not 0.0 <= c.ssm.unimix < 1.0:
+        raise ValueError(f"ssm.unimix must lie in [0, 1), got {c.ssm.unimix}")
+    if c.optim.lr <= 0:
+        raise ValueError(f"optim.lr must be positive, got {c.optim.lr}")

@@ -1,0 +1,118 @@
+"""The MYOE learner model: QMoP-SSM world model plus preference-regret actor-critic.
+
+One update's losses: the free-energy terms (eq. 4, 6) on the replayed batch, the actor-critic
+terms (eq. 9-13b) on trajectories imagined from the replayed posterior states, and the expert
+term (eq. 13c) on the replayed states. With `ssm.preference` off this is the Drm-BC baseline.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from myoe_agent.core.actor_critic import ActorCritic
+from myoe_agent.core.config import AgentConfig
+from myoe_agent.core.imagination import imagine
+from myoe_agent.core.qmop_ssm import State
+from myoe_agent.core.spec import RobotSpec
+from myoe_agent.core.world_model import WorldModel
+
+Tensor = torch.Tensor
+
+
+class MYOEModel(nn.Module):
+    def __init__(self, spec: RobotSpec, cfg: AgentConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.action_dim = spec.action_dim
+        self.wm = WorldModel(spec, cfg)
+        ssm = self.wm.ssm
+        self.ac = ActorCritic(ssm.policy_size, ssm.rep_size, spec.action_dim, cfg.heads,
+                              cfg.behaviour)
+
+    @property
+    def obs_keys(self) -> tuple[str, ...]:
+        return self.wm.obs_keys
+
+    def acting_prefixes(self) -> tuple[str, ...]:
+        return tuple("wm." + p for p in self.wm.acting_prefixes()) + ("ac.policy.",)
+
+    def parameter_groups(self) -> dict[str, nn.Module]:
+        wm = self.wm
+        return {"encoder": wm.encoder, "query": wm.query, "ssm": wm.ssm, "decoder": wm.decoder,
+                "reward": wm.reward, "continue": wm.cont, "policy": self.ac.policy,
+                "value": self.ac.value}
+
+    def loss_scales(self) -> dict[str, float]:
+        w, b = self.cfg.wm_loss, self.cfg.behaviour
+        scales = {"rec": w.rec, "rew": w.rew, "con": w.con, "dyn": w.dyn, "rep": w.rep,
+                  "policy": b.policy_scale, "value": b.value_scale, "expert": b.expert_scale}
+        if self.wm.ssm.preference:
+            scales.update(prefdyn=w.prefdyn, prefrep=w.prefrep, dist=w.dist, mixture=w.mixture)
+        return scales
+
+    def initial_state(self, batch: int, device: torch.device | str) -> State:
+        state = self.wm.ssm.initial(batch, device)
+        state["action"] = torch.zeros(batch, self.action_dim, device=device)
+        return state
+
+    def act(self, obs: dict[str, Tensor], state: State, explore: bool,
+            generator: torch.Generator | None) -> tuple[Tensor, State]:
+        """The posterior after this observation and the policy's action in [-1, 1]."""
+        embed, query = self.wm.embed(obs)
+        prev = {k: v for k, v in state.items() if k != "action"}
+        new = self.wm.ssm.observe_step(prev, state["action"], embed, query, obs["is_first"],
+                                       generator, sample=explore)
+        dist = self.ac.dist(self.wm.ssm.policy_features(new))
+        action = (dist.sample(generator) if explore else dist.mode()).clamp(-1.0, 1.0)
+        new["action"] = action
+        return action, new
+
+    def losses(self, batch: dict[str, Tensor],
+               generator: torch.Generator | None) -> tuple[dict[str, Tensor], dict]:
+        """Mean loss per name (keys equal loss_scales()) and metrics."""
+        b = batch["action"].shape[0]
+        ssm = self.wm.ssm
+        wm_losses, metrics, seq = self.wm.loss(batch, ssm.initial(b, batch["action"].device),
+                                               generator)
+        losses = {k: v.mean() for k, v in wm_losses.items()}
+        start, query, start_cont = self._starts(seq, batch, generator)
+        with torch.no_grad():
+            traj = imagine(ssm, self.ac.dist, start, query, self.cfg.behaviour.horizon,
+                           self.action_dim, generator)
+        ac_losses, ac_metrics = self.ac.imagination_losses(traj, self.wm, start_cont)
+        losses.update({k: v.mean() for k, v in ac_losses.items()})
+        metrics.update(ac_metrics)
+        feat = ssm.policy_features(seq)
+        if not self.cfg.behaviour.bc_grad_to_model:
+            feat = feat.detach()
+        mask = self._expert_mask(batch)
+        losses["expert"] = self.ac.expert_loss(feat, batch["action"], mask, generator).mean()
+        metrics["expert_fraction"] = mask.mean()
+        return losses, metrics
+
+    def _starts(self, seq: dict, batch: dict, generator: torch.Generator | None):
+        """Replayed posterior states to imagine from (all B*T, or a random subset)."""
+        keys = self.wm.ssm.state_keys
+        flat = {k: seq[k].detach().flatten(0, 1) for k in keys}
+        query = seq["query"].detach().flatten(0, 1)
+        cont = 1.0 - batch["is_terminal"].float().flatten(0, 1)
+        n, k = query.shape[0], self.cfg.behaviour.imag_starts
+        if 0 < k < n:
+            index = torch.randperm(n, generator=generator, device=generator.device
+                                   if generator is not None else "cpu")[:k].to(query.device)
+            flat = {key: v[index] for key, v in flat.items()}
+            query, cont = query[index], cont[index]
+        return flat, query, cont
+
+    def _expert_mask(self, batch: dict[str, Tensor]) -> Tensor:
+        """m_tau of eq. 13c: expert steps (paper), or expert and successful-trajectory steps;
+        never the last row, whose action is a placeholder."""
+        mask = batch["is_expert"]
+        if self.cfg.behaviour.expert_mask == "positive":
+            mask = mask | (batch["rho"] > 0)
+        return (mask & ~batch["is_last"]).float()
+
+    @torch.no_grad()
+    def after_update(self, applied: bool) -> None:
+        self.ac.after_update(applied)

@@ -1,0 +1,111 @@
+"""The world model: encoders, QMoP-SSM, decoder, shared reward head and continue head, with the
+free-energy loss of paper eq. 4a-4f and the mixture objective of eq. 6 over replayed batches.
+
+Batch tensors are [B, T, ...]: observation keys, "action" (normalised to [-1, 1]), "reward",
+"is_first", "is_terminal", "rho" (episode format, core/episode.py).
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from myoe_agent.core import world_model_loss as wml
+from myoe_agent.core.config import AgentConfig
+from myoe_agent.core.distributions import symexp, symlog
+from myoe_agent.core.encoder import ObservationDecoder, ObservationEncoder, QueryEncoder
+from myoe_agent.core.networks import MLP
+from myoe_agent.core.qmop_ssm import QMoPSSM, State
+from myoe_agent.core.spec import RobotSpec
+
+Tensor = torch.Tensor
+
+
+class WorldModel(nn.Module):
+    def __init__(self, spec: RobotSpec, cfg: AgentConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        goal_images = cfg.query.goal_image_keys
+        self.encoder = ObservationEncoder(spec, cfg.encoder, goal_images)
+        self.query = QueryEncoder(spec, cfg.query, cfg.encoder)
+        self.obs_keys = self.encoder.vec_keys + self.encoder.img_keys + tuple(goal_images)
+        self.ssm = QMoPSSM(cfg.ssm, self.encoder.out_size, self.query.out_size, spec.action_dim)
+        feat, h = self.ssm.rep_size, cfg.heads
+        self.decoder = ObservationDecoder(spec, feat, cfg.encoder, h, goal_images)
+        self.reward = MLP(feat, h.units, h.layers, 1, norm=h.norm, act=h.act, out_scale=0.0)
+        self.cont = MLP(feat, h.units, h.layers, 1, norm=h.norm, act=h.act)
+
+    def acting_prefixes(self) -> tuple[str, ...]:
+        return ("encoder.", "query.") + tuple("ssm." + p for p in self.ssm.acting_prefixes)
+
+    def embed(self, obs: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+        """(e_t, q_t) for observations with any leading shape."""
+        lead = obs[self.obs_keys[0]].shape[:-3 if self.obs_keys[0].startswith("image/") else -1]
+        flat = {k: obs[k].reshape(-1, *obs[k].shape[len(lead):]) for k in self.obs_keys}
+        n = flat[self.obs_keys[0]].shape[0]
+        embed = self.encoder(flat)
+        query = self.query(flat, n)
+        return embed.reshape(*lead, -1), query.reshape(*lead, -1)
+
+    def reward_value(self, feat: Tensor) -> Tensor:
+        """The shared reward head's prediction r = E[p(r | s, h)] (eq. 9: r^o and r^p)."""
+        pred = self.reward(feat).squeeze(-1).float()
+        return symexp(pred) if self.cfg.heads.reward_loss == "symlog_mse" else pred
+
+    def continue_prob(self, feat: Tensor) -> Tensor:
+        return torch.sigmoid(self.cont(feat).squeeze(-1).float())
+
+    def loss(self, batch: dict[str, Tensor], state: State,
+             generator: torch.Generator | None) -> tuple[dict, dict, dict]:
+        """Per-step losses {name: [B, T]}, metrics, and the posterior sequence."""
+        obs = {k: batch[k] for k in self.obs_keys}
+        embed, query = self.embed(obs)
+        action = batch["action"]
+        prev_action = torch.cat([torch.zeros_like(action[:, :1]), action[:, :-1]], 1)
+        seq = self.ssm.observe(embed, prev_action, query, batch["is_first"], state, generator)
+        seq["query"] = query
+        feat = self.ssm.rep_features(seq)
+        losses: dict[str, Tensor] = {}
+        b, t = action.shape[:2]
+        recon = self.decoder.losses(feat.flatten(0, 1), {k: v.flatten(0, 1)
+                                                         for k, v in obs.items()})
+        losses["rec"] = sum(recon.values()).reshape(b, t)  # eq. 4b
+        losses["rew"] = self._reward_loss(feat, batch["reward"])  # eq. 4d
+        target = 1.0 - batch["is_terminal"].float()
+        losses["con"] = F.binary_cross_entropy_with_logits(
+            self.cont(feat).squeeze(-1).float(), target, reduction="none")
+        lat, c = self.ssm.latent, self.cfg.wm_loss
+        losses["dyn"], losses["rep"] = wml.kl_split(lat, seq["post"], seq["prior"],
+                                                    c.free_nats)  # eq. 4c
+        if self.ssm.preference:
+            losses.update(self._preference_losses(seq, batch["rho"], generator))
+        metrics = {f"recon/{k}": v.mean() for k, v in recon.items()}
+        metrics["prior_entropy"] = lat.dist(seq["prior"]).entropy().mean()
+        metrics["post_entropy"] = lat.dist(seq["post"]).entropy().mean()
+        return losses, metrics, seq
+
+    def _reward_loss(self, feat: Tensor, reward: Tensor) -> Tensor:
+        pred = self.reward(feat).squeeze(-1).float()
+        target = reward.float()
+        if self.cfg.heads.reward_loss == "symlog_mse":
+            target = symlog(target)
+        return (pred - target) ** 2
+
+    def _preference_losses(self, seq: dict, rho: Tensor,
+                           generator: torch.Generator | None) -> dict[str, Tensor]:
+        lat, c = self.ssm.latent, self.cfg.wm_loss
+        mask = wml.success_mask(rho)
+        out: dict[str, Tensor] = {}
+        out["prefdyn"], out["prefrep"] = wml.preference_kl(
+            lat, seq["ppost"], seq["pprior"], mask, c.free_nats)  # eq. 4e
+        if c.distance_form == "paper":
+            out["dist"] = wml.preference_distance(lat, seq["ppost"], seq["post"], mask,
+                                                  c.distance)  # eq. 4f
+        else:
+            pdeter = seq["pdeter"] if self.ssm.separate else seq["deter"].detach()
+            out["dist"] = wml.reference_contrast(seq["ppost"], seq["pprior"], seq["post"],
+                                                 pdeter, seq["deter"], rho)
+        out["mixture"] = wml.mixture_objective(lat, seq["pprior"], c.mixture_alpha,
+                                               c.mixture_l2, generator)  # eq. 6
+        return out

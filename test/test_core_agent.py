@@ -1,0 +1,175 @@
+"""The agent API: act, train, acting weights, checkpoints, baselines, non-finite updates."""
+
+import numpy as np
+import pytest
+import torch
+
+from myoe_agent.core.agent import Agent
+from myoe_agent.core.checkpoint import CheckpointError
+from myoe_agent.core.config import AGENTS, load_config
+from myoe_agent.core.point_mass import PointMassEnv
+from myoe_agent.core.spec import RobotSpec
+from myoe_agent.core.synthetic import random_batch
+
+SPEC = RobotSpec(robot="test", task="t", state_dim=5, action_dim=3,
+                 action_low=(-2.0, 0.0, -1.0), action_high=(2.0, 1.0, 1.0), goal_dim=2)
+
+
+def make_agent(agent="myoe", seed=0, spec=SPEC, **overrides) -> Agent:
+    return Agent(load_config("tiny", agent, overrides), spec, seed=seed)
+
+
+def observation(spec=SPEC, batch=2, seed=0, first=True):
+    rng = np.random.default_rng(seed)
+    obs = {k: rng.normal(size=(batch,) + s).astype(np.float32)
+           for k, s in spec.observation_shapes().items() if not k.startswith("image/")}
+    for key in spec.image_keys:
+        obs[key] = rng.integers(0, 256, (batch, spec.image_height, spec.image_width, 3),
+                                dtype=np.uint8)
+    obs["is_first"] = np.full(batch, first)
+    return obs
+
+
+@pytest.mark.parametrize("name", sorted(AGENTS))
+def test_act_gives_actions_within_bounds_and_eval_is_deterministic(name):
+    agent = make_agent(name)
+    action, state = agent.act(observation(), None, "train")
+    assert action.shape == (2, 3) and action.dtype == np.float32
+    assert (action >= np.array(SPEC.action_low)).all()
+    assert (action <= np.array(SPEC.action_high)).all()
+    action, state = agent.act(observation(first=False), state, "train")
+    a, _ = agent.act(observation(first=False), state, "eval")
+    b, _ = agent.act(observation(first=False), state, "eval")
+    np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("name", sorted(AGENTS))
+def test_train_runs_one_update_and_returns_finite_metrics(name):
+    agent = make_agent(name)
+    before = {k: v.clone() for k, v in agent.model.state_dict().items()}
+    batch = random_batch(SPEC, 4, 16)
+    metrics = agent.train(batch, random_batch(SPEC, 4, 16, seed=1))
+    assert agent.step == 1 and metrics["skipped"] == 0.0
+    assert all(np.isfinite(v) for v in metrics.values()), metrics
+    assert "loss/total" in metrics and "positive/loss/total" in metrics
+    changed = [k for k, v in agent.model.state_dict().items() if not torch.equal(v, before[k])]
+    assert changed
+
+
+def test_loss_terms_match_the_configured_scales():
+    metrics = make_agent().train(random_batch(SPEC, 4, 16))
+    losses = {k[len("loss/"):] for k in metrics if k.startswith("loss/")} - {"total"}
+    assert losses == {"rec", "rew", "con", "dyn", "rep", "prefdyn", "prefrep", "dist",
+                      "mixture", "policy", "value", "expert"}
+
+
+def test_pixels_and_goal_images():
+    spec = RobotSpec(robot="test", task="t", state_dim=0, action_dim=2,
+                     action_low=(-1.0, -1.0), action_high=(1.0, 1.0),
+                     camera_names=("front", "goal"), image_height=16, image_width=16)
+    agent = make_agent(spec=spec, **{"query.goal_image_keys": ["image/goal"],
+                                     "encoder.cnn_mults": [1, 2]})
+    metrics = agent.train(random_batch(spec, 2, 6))
+    assert "recon/image/front" in metrics and "recon/image/goal" not in metrics
+    action, _ = agent.act(observation(spec), None, "eval")
+    assert action.shape == (2, 2)
+
+
+def test_bad_inputs_are_refused_with_a_clear_message():
+    agent = make_agent()
+    obs = observation()
+    del obs["goal"]
+    with pytest.raises(ValueError, match="'goal'"):
+        agent.act(obs)
+    with pytest.raises(ValueError, match="mode"):
+        agent.act(observation(), None, "explore")
+    batch = random_batch(SPEC, 2, 5)
+    del batch["rho"]
+    with pytest.raises(ValueError, match="rho"):
+        agent.train(batch)
+    batch = random_batch(SPEC, 2, 5)
+    batch["state"] = batch["state"][:, :, :4]
+    with pytest.raises(ValueError, match="'state'"):
+        agent.train(batch)
+
+
+def test_non_finite_loss_skips_the_update(caplog):
+    agent = make_agent()
+    before = {k: v.clone() for k, v in agent.model.state_dict().items()}
+    batch = random_batch(SPEC, 2, 6)
+    batch["reward"][0, 2] = np.inf
+    with caplog.at_level("WARNING"):
+        metrics = agent.train(batch)
+    assert metrics["skipped"] == 1.0 and agent.skipped_updates == 1
+    assert "skipped" in caplog.text
+    for key, value in agent.model.state_dict().items():
+        assert torch.equal(value, before[key]), key
+
+
+def test_acting_weights_round_trip_and_mismatches_are_refused():
+    learner, actor = make_agent(seed=0), make_agent(seed=1)
+    learner.train(random_batch(SPEC, 4, 16))
+    weights = learner.acting_weights()
+    assert all(v.device.type == "cpu" for v in weights.values())
+    assert not any(k.startswith(("model.wm.decoder", "wm.decoder", "ac.value")) for k in weights)
+    actor.load_acting_weights(weights)
+    obs = observation()
+    np.testing.assert_array_equal(learner.act(obs, None, "eval")[0],
+                                  actor.act(obs, None, "eval")[0])
+    before = actor.acting_weights()
+    name = sorted(weights)[0]
+    bad = dict(weights, **{name: weights[name][..., :1].clone()})
+    with pytest.raises(ValueError, match=name):
+        actor.load_acting_weights(bad)
+    wrong_dtype = dict(weights, **{name: weights[name].double()})
+    with pytest.raises(ValueError, match="float64"):
+        actor.load_acting_weights(wrong_dtype)
+    with pytest.raises(ValueError, match="missing"):
+        actor.load_acting_weights({k: v for k, v in weights.items() if k != name})
+    for key, value in actor.acting_weights().items():
+        assert torch.equal(value, before[key]), "a refused load changed weights"
+
+
+@pytest.mark.parametrize("name", ["myoe", "mbc_vae"])
+def test_checkpoint_resumes_bit_for_bit(tmp_path, name):
+    batches = [random_batch(SPEC, 4, 16, seed=i) for i in range(5)]
+    straight = make_agent(name)
+    for batch in batches:
+        straight.train(batch, batch)
+    resumed = make_agent(name)
+    for batch in batches[:2]:
+        resumed.train(batch, batch)
+    path = tmp_path / "agent.ckpt"
+    resumed.save_checkpoint(path)
+    resumed = Agent.load_checkpoint(path, SPEC)
+    assert resumed.step == 2 and resumed.config_hash == straight.config_hash
+    for batch in batches[2:]:
+        resumed.train(batch, batch)
+    for key, value in straight.model.state_dict().items():
+        assert torch.equal(value, resumed.model.state_dict()[key]), key
+    obs = observation()
+    np.testing.assert_array_equal(straight.act(obs, None, "train")[0],
+                                  resumed.act(obs, None, "train")[0])
+
+
+def test_checkpoint_of_another_spec_or_config_is_refused(tmp_path):
+    agent = make_agent()
+    path = tmp_path / "agent.ckpt"
+    agent.save_checkpoint(path)
+    with pytest.raises(ValueError, match="another robot spec"):
+        Agent.load_checkpoint(path, PointMassEnv().spec)
+    with pytest.raises(ValueError, match="another agent config"):
+        Agent.load_checkpoint(path, SPEC, config=load_config("tiny", "dreamer_bc"))
+    (tmp_path / "junk.ckpt").write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="not a readable"):
+        Agent.load_checkpoint(tmp_path / "junk.ckpt", SPEC)
+
+
+def test_parameter_counts_and_sizes():
+    agent = make_agent()
+    counts = agent.parameter_counts()
+    assert counts["total"] == sum(p.numel() for p in agent.model.parameters()
+                                  if p.requires_grad)
+    assert 0 < counts["acting"] < counts["total"]
+    assert agent.batch_size == 4 and agent.sequence_length == 16
+    assert {"action", "rho", "is_expert", "is_first"} <= set(agent.batch_keys())
