@@ -24,6 +24,7 @@ setup(
             'px100_driver = myoe_px100_driver.px100_node:main',
             'px100_emulator = myoe_px100_driver.emulator:main',
             'success_key = myoe_px100_driver.success_key:main',
+            'px100_bench_bus = myoe_px100_driver.bench_bus:main',
         ],
     },
 )
