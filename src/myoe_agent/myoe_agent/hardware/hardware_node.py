@@ -89,7 +89,19 @@ class HardwareNode(SafetyServices, Node):
         self.recovered = RecoveredActions(self.gate.limiter, self.p["teach_lookahead_steps"])
         self.last_reading: JointReading = self.backend.read()
         self.gate.start(time.monotonic(), self.last_reading.position)
+        self._make_interfaces()
+        if self.teach:
+            self.backend.set_torque(False)
+        self.get_logger().info(
+            f"{self.robot} on {self.backend.port}: {self.limits.size} joints "
+            f"{list(self.limits.names)}, {self.p['control_rate_hz']:g} Hz, "
+            f"{self.p['max_episode_steps']} steps per episode, mode {self.p['mode']}"
+            + (" (emulated arm)" if self.emulator else ""))
 
+    def _make_interfaces(self) -> None:
+        """Publishers, subscription, services and timers. Motion (ticks, reset, sleep) is one
+        mutually exclusive group; e-stop and torque have their own, so they answer during a
+        reset motion; the rest is reentrant."""
         control, urgent, io = (MutuallyExclusiveCallbackGroup(), MutuallyExclusiveCallbackGroup(),
                                ReentrantCallbackGroup())
         self.pub_obs = self.create_publisher(Observation, "observation", qos.STEPS)
@@ -113,13 +125,6 @@ class HardwareNode(SafetyServices, Node):
         self.tmr_control = self.create_timer(self.period, self.on_tick, callback_group=control)
         self.tmr_diag = self.create_timer(self.p["diagnostics_period_s"], self.publish_diagnostics,
                                           callback_group=io)
-        if self.teach:
-            self.backend.set_torque(False)
-        self.get_logger().info(
-            f"{self.robot} on {self.backend.port}: {self.limits.size} joints "
-            f"{list(self.limits.names)}, {self.p['control_rate_hz']:g} Hz, "
-            f"{self.p['max_episode_steps']} steps per episode, mode {self.p['mode']}"
-            + (" (emulated arm)" if self.emulator else ""))
 
     # --- what a driver provides --------------------------------------------------------------
 
