@@ -36,12 +36,17 @@ def prepare_demos(robot: str, task: str, out_dir: str | os.PathLike, count: int 
         print(f"[demos] using the {count} expert episodes in {out}", flush=True)
         return out
     bags = shipped_bag_dir(robot, task)
-    if bags is not None and not cameras:
+    if bags is not None:
+        from myoe_agent.bags.errors import BagError
         from myoe_agent.tools.bag_to_episodes import convert_bags
 
-        written = convert_bags([bags], out, limit=count)
-        print(f"[demos] converted {len(written)} shipped demos from {bags}", flush=True)
+        try:
+            written = convert_bags([bags], out, limit=count, cameras=tuple(cameras))
+        except BagError as err:  # e.g. the bags lack a camera this run observes
+            print(f"[demos] cannot use the shipped demos in {bags}: {err}", flush=True)
+            written = []
         if len(written) >= count:
+            print(f"[demos] converted {len(written)} shipped demos from {bags}", flush=True)
             return out
     record_scripted(robot, task, out, count, seed, max_episode_steps, noise_std, cameras)
     return out
