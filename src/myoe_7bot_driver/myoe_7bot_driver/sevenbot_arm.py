@@ -43,7 +43,9 @@ class SevenBotArm(RobotBackend):
         self.direction = np.array([float(j.get("direction", 1.0)) for j in config["joints"]])
         self.port, self.baud_rate, self.retries = port, baud_rate, retries
         self.feedback_rate_hz = feedback_rate_hz
-        self.reply_timeout_s, self.feedback_timeout_s = reply_timeout_s, feedback_timeout_s
+        self.reply_timeout_s = reply_timeout_s
+        # feedback older than this is stale (then read() polls): three frames' worth at least
+        self.feedback_timeout_s = max(feedback_timeout_s, 3.0 / feedback_rate_hz)
         self.stats = {"frames": 0, "crc_errors": 0, "retries": 0, "errors": 0, "polls": 0}
         self.parser = proto.FrameParser(requests=False)
         self.firmware: dict[str, str] = {}
