@@ -118,6 +118,7 @@ def test_stale_actions_hold_within_the_watchdog_time(ros):
     ros.spin_until(lambda: node.gate.counts["watchdog_holds"] == 1, 3, "the watchdog hold")
     held_after = time.monotonic() - last_sent
     assert timeout - 0.05 <= held_after <= timeout + 1 / RATE + 0.15
+    ros.spin_for(2 / RATE)  # the tick that counted the hold may not have written it yet
     goals = [s.get(xl430.GOAL_POSITION, 4) for s in node.emulator.servos.values()]
     ros.spin_for(0.3)
     assert [s.get(xl430.GOAL_POSITION, 4) for s in node.emulator.servos.values()][:4] \
