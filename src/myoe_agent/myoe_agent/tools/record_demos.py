@@ -148,9 +148,10 @@ def run(args: argparse.Namespace, out: Path) -> None:
         time.sleep(1.0)  # let the recorder's subscriptions match before the expert starts
         procs["scripted_expert"] = ros_process("myoe_sim_bridge", "scripted_expert", namespace,
                                                expert_params(args))
-        recorder = procs.pop("record_demo")
+        recorder = procs["record_demo"]  # stays in procs, so a failure below still stops it
+        others = {n: p for n, p in procs.items() if n != "record_demo"}
         wait_for(lambda: recorder.poll() is not None, args.timeout,
-                 f"{args.episodes} recorded episodes", procs)
+                 f"{args.episodes} recorded episodes", others)
         if recorder.returncode != 0:
             raise RuntimeError(f"record_demo exited with status {recorder.returncode}")
     finally:
