@@ -34,6 +34,10 @@ setup(
             'bench_graph = myoe_agent.tools.bench_graph:main',
             'bench_replay = myoe_agent.tools.bench_replay:main',
             'evaluate = myoe_agent.tools.evaluate:main',
+            'sweep = myoe_agent.tools.sweep:main',
+            'report = myoe_agent.tools.report:main',
+            'bench = myoe_agent.tools.bench:main',
+            'bc_floor = myoe_agent.tools.bc_floor:main',
         ],
     },
 )
