@@ -1,0 +1,406 @@
+"""Sweeps: the evaluation protocol over a grid of tasks x agents x seeds, resumable.
+
+  ./myoe run myoe_agent sweep --config sweep_metaworld.yaml [--dry-run]
+  ./myoe run myoe_agent sweep --name quick --tasks reach-v3 --agents myoe mbc --seeds 0 1 \
+      --env-steps 5000 --minutes 3 [--demo-noise 0.3]
+
+Every cell (task, demo noise, agent, seed) runs `evaluate` in its own process (a crashed run
+does not end the sweep) into runs/sweeps/<name>/<task>/<agent>/seed<k>/, where <task> carries a
+`+noise<std>` suffix for imperfect demonstrations. A cell whose run.json is complete (not
+interrupted, no failed node) is skipped, so calling the same sweep again resumes it; a cell
+that ended badly is run again from scratch. One progress bar over the cells gives the ETA;
+`--dry-run` lists the cells and the time they are estimated to take.
+
+A grid YAML (a path or a file in myoe_agent's config/):
+
+  name: metaworld
+  agents: [myoe, dreamer_bc, mbc, ppo_bc]
+  seeds: [0, 1]
+  protocol: {robot: metaworld, preset: cpu, env_steps: 15000, minutes: 5, last_n: 20}
+  tasks:
+    - drawer-close-v3
+    - {task: reach-v3, demo_noise: 0.3}
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from myoe_agent.core.metrics_log import format_duration
+from myoe_agent.tools.evaluate import Protocol
+
+PER_CELL = ("task", "agent", "seed", "demo_noise", "run_dir")  # set by the grid, not protocol
+DEFAULT_PROTOCOL = {"env_steps": 15_000, "minutes": 5.0, "last_n": 20}  # CPU-sized
+STARTUP_S = 40.0   # demos and graph start, inside a cell's minutes budget (measured: 30-50 s)
+STOP_S = 10.0      # stopping the graph, writing results (after the budget)
+DEFAULT_STEPS_PER_S = 40.0  # training env steps/s through the graph, cpu preset (measured:
+                            # 45 on 2 shared cores, drawer-close-v3, 150-step episodes)
+GRID_KEYS = ("name", "tasks", "agents", "seeds", "protocol")
+
+
+def task_label(task: str, demo_noise: float) -> str:
+    """The name a task's row goes by: `reach-v3`, or `reach-v3+noise0.3` for noisy demos."""
+    return task if demo_noise == 0 else f"{task}+noise{demo_noise:g}"
+
+
+@dataclasses.dataclass(frozen=True)
+class Cell:
+    """One run of the grid."""
+
+    task: str
+    demo_noise: float
+    agent: str
+    seed: int
+
+    @property
+    def label(self) -> str:
+        return task_label(self.task, self.demo_noise)
+
+    def run_dir(self, root: Path) -> Path:
+        return root / self.label / self.agent / f"seed{self.seed}"
+
+
+@dataclasses.dataclass
+class Grid:
+    """Tasks (with their demo noise) x agents x seeds, and the protocol settings they share."""
+
+    name: str
+    tasks: list[tuple[str, float]]
+    agents: list[str]
+    seeds: list[int]
+    protocol: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for key in ("tasks", "agents", "seeds"):
+            if not getattr(self, key):
+                raise ValueError(f"the sweep grid has no {key}")
+        if not self.name or "/" in self.name:
+            raise ValueError(f"sweep name must be a plain non-empty name, got {self.name!r}")
+        valid = {f.name for f in dataclasses.fields(Protocol)} - set(PER_CELL)
+        for key in self.protocol:
+            if key in PER_CELL:
+                raise ValueError(f"protocol key {key!r} is set per cell by the grid; give it "
+                                 f"under tasks/agents/seeds instead")
+            if key not in valid:
+                raise ValueError(f"unknown protocol key {key!r}; valid: {sorted(valid)}")
+        self.protocol_for(self.cells()[0], Path("."))  # budget and types checked once here
+
+    def cells(self) -> list[Cell]:
+        return [Cell(task, noise, agent, seed) for task, noise in self.tasks
+                for agent in self.agents for seed in self.seeds]
+
+    def protocol_for(self, cell: Cell, root: Path) -> Protocol:
+        defaults = Protocol(env_steps=1)
+        values = {}
+        for key, value in self.protocol.items():
+            kind = type(getattr(defaults, key))
+            try:
+                values[key] = tuple(value) if kind is tuple else kind(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"protocol key {key!r} must be of type {kind.__name__}, got "
+                                 f"{value!r}") from None
+        return Protocol(**values, task=cell.task, agent=cell.agent, seed=cell.seed,
+                        demo_noise=cell.demo_noise, run_dir=str(cell.run_dir(root)))
+
+
+def parse_tasks(items: list[Any], default_noise: float = 0.0) -> list[tuple[str, float]]:
+    """Grid tasks: names, or {task: name, demo_noise: std} entries."""
+    out = []
+    for item in items:
+        if isinstance(item, str):
+            out.append((item, float(default_noise)))
+        elif isinstance(item, dict) and "task" in item and set(item) <= {"task", "demo_noise"}:
+            out.append((str(item["task"]), float(item.get("demo_noise", default_noise))))
+        else:
+            raise ValueError(f"a task is a name or {{task: name, demo_noise: std}}; got {item!r}")
+    for task, noise in out:
+        if not math.isfinite(noise) or noise < 0:
+            raise ValueError(f"demo_noise of {task} must be >= 0, got {noise}")
+    if len(set(out)) != len(out):
+        raise ValueError(f"a task is listed twice in {out}")
+    return out
+
+
+def grid_from_dict(data: dict[str, Any]) -> Grid:
+    """A Grid from the YAML's mapping (see the module docstring)."""
+    if not isinstance(data, dict):
+        raise ValueError("a sweep YAML is a mapping with keys " + ", ".join(GRID_KEYS))
+    unknown = sorted(set(data) - set(GRID_KEYS))
+    if unknown:
+        raise ValueError(f"unknown sweep key(s) {unknown}; valid: {list(GRID_KEYS)}")
+    protocol = dict(DEFAULT_PROTOCOL, **(data.get("protocol") or {}))
+    return Grid(name=str(data.get("name", "")), tasks=parse_tasks(data.get("tasks") or []),
+                agents=[str(a) for a in data.get("agents") or []],
+                seeds=[int(s) for s in data.get("seeds") or []], protocol=protocol)
+
+
+def resolve_config(name: str) -> Path:
+    """A path, or the name of a YAML in myoe_agent's share/config."""
+    path = Path(name)
+    if path.is_file():
+        return path
+    from ament_index_python.packages import get_package_share_directory
+
+    shared = Path(get_package_share_directory("myoe_agent")) / "config" / name
+    for candidate in (shared, shared.with_suffix(".yaml")):
+        if candidate.is_file():
+            return candidate
+    raise ValueError(f"no sweep config {name!r} (a path, or a file in {shared.parent})")
+
+
+def cell_state(protocol: Protocol) -> str:
+    """"done" when run.json holds a complete run of this protocol; else why it must run:
+    "missing", "incomplete: ...". A finished run of another protocol is an error."""
+    path = Path(protocol.run_dir) / "run.json"
+    if not path.exists():
+        return "missing"
+    try:
+        summary = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        return f"incomplete: unreadable run.json ({err})"
+    if summary.get("interrupted"):
+        return "incomplete: interrupted"
+    if summary.get("failed_node"):
+        return f"incomplete: node {summary['failed_node']} died"
+    stored = summary.get("protocol", {})
+    wanted = json.loads(json.dumps(dataclasses.asdict(protocol)))
+    differ = sorted(k for k in wanted if k != "run_dir" and stored.get(k) != wanted[k])
+    if differ:
+        raise ValueError(f"{path} holds a finished run with other settings ({', '.join(differ)}"
+                         "); give the sweep another --name or remove that directory")
+    return "done"
+
+
+def evaluate_argv(protocol: Protocol) -> list[str]:
+    """The `evaluate` command line of a protocol."""
+    argv = [sys.executable, "-m", "myoe_agent.tools.evaluate"]
+    for f in dataclasses.fields(Protocol):
+        value = getattr(protocol, f.name)
+        flag = "--" + f.name.replace("_", "-")
+        argv += [flag, *value] if isinstance(value, tuple) else [flag, str(value)]
+    return argv
+
+
+def run_subprocess(protocol: Protocol, on_line: Callable[[str], None]) -> int:
+    """Run one cell's `evaluate` in a child process; its output goes to <run_dir>/evaluate.log
+    and, line by line, to `on_line`. Returns the exit code."""
+    run_dir = Path(protocol.run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    with open(run_dir / "evaluate.log", "a") as log:
+        proc = subprocess.Popen(evaluate_argv(protocol), stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True, env=env)
+        try:
+            for line in proc.stdout:
+                log.write(line)
+                on_line(line.rstrip("\n"))
+        except KeyboardInterrupt:  # the child got the SIGINT too: let it stop its graph
+            proc.wait()
+            raise
+        return proc.wait()
+
+
+def estimate_s(protocol: Protocol, steps_per_s: float) -> float:
+    """Expected wall time of one cell: start-up and training until the budget that ends it
+    first (the minutes budget counts from the start), then the stop."""
+    limits = []
+    if protocol.minutes > 0:
+        limits.append(protocol.minutes * 60)
+    if protocol.env_steps > 0:
+        limits.append(STARTUP_S + protocol.env_steps / max(steps_per_s, 1e-6))
+    return min(limits) + STOP_S
+
+
+def measured_rates(root: Path) -> dict[str, float]:
+    """Training env steps per second per agent, over the complete runs under `root`."""
+    steps: dict[str, float] = {}
+    seconds: dict[str, float] = {}
+    for path in root.rglob("run.json"):
+        try:
+            summary = json.loads(path.read_text())
+            agent = summary["protocol"]["agent"]
+        except (OSError, json.JSONDecodeError, KeyError, TypeError):
+            continue
+        if summary.get("failed_node") or summary.get("interrupted"):
+            continue
+        steps[agent] = steps.get(agent, 0.0) + summary.get("train_env_steps", 0)
+        seconds[agent] = seconds.get(agent, 0.0) + max(summary.get("wall_s", 0) - STARTUP_S, 0)
+    return {a: steps[a] / seconds[a] for a in steps if steps[a] > 0 and seconds[a] > 0}
+
+
+def plan(grid: Grid, root: Path) -> list[tuple[Cell, Protocol, str]]:
+    """Every cell with its protocol and state."""
+    out = []
+    for cell in grid.cells():
+        protocol = grid.protocol_for(cell, root)
+        out.append((cell, protocol, cell_state(protocol)))
+    return out
+
+
+def describe(grid: Grid, root: Path, planned: list[tuple[Cell, Protocol, str]],
+             default_rate: float, rates: dict[str, float] | None = None,
+             known_agents: set[str] | None = None) -> str:
+    """The dry run's listing: one line per cell and the estimated total, at each agent's
+    measured rate (`rates`, train env steps/s) or else `default_rate`."""
+    rates = rates or {}
+    lines = [f"sweep {grid.name}: {len(planned)} cells ({len(grid.tasks)} tasks x "
+             f"{len(grid.agents)} agents x {len(grid.seeds)} seeds) in {root}"]
+    todo = 0.0
+    for cell, protocol, state in planned:
+        note = ""
+        if known_agents is not None and cell.agent not in known_agents:
+            note = "  (agent not in core.config.AGENTS yet: this run will fail)"
+        rate = rates.get(cell.agent, default_rate)
+        est = 0.0 if state == "done" else estimate_s(protocol, rate)
+        todo += est
+        lines.append(f"  {cell.label:<32} {cell.agent:<11} seed {cell.seed}  {state:<12} "
+                     f"~{format_duration(est)}{note}")
+    used = ", ".join(f"{a} {rates.get(a, default_rate):.0f}" for a in grid.agents)
+    lines.append(f"to run: {sum(s != 'done' for *_, s in planned)} cells, estimated "
+                 f"{format_duration(todo)} at train env steps/s {used} ("
+                 f"{'measured' if rates else 'assumed'}; default {default_rate:.0f}), "
+                 f"{STARTUP_S + STOP_S:.0f} s start and stop per cell")
+    return "\n".join(lines)
+
+
+def result_line(cell: Cell, protocol: Protocol, code: int) -> str:
+    path = Path(protocol.run_dir) / "run.json"
+    if not path.exists():
+        return f"[sweep] {cell.label} {cell.agent} seed {cell.seed}: no run.json (exit {code})"
+    s = json.loads(path.read_text())
+    status = "ok" if not s.get("failed_node") and not s.get("interrupted") else \
+        f"FAILED ({s.get('failed_node') or 'interrupted'})"
+    return (f"[sweep] {cell.label} {cell.agent} seed {cell.seed}: success over the last "
+            f"{s['last_n_episodes']} eval episodes {s['success_last_n']:.2f}, "
+            f"{s['train_env_steps']} train env steps, {format_duration(s['wall_s'])}, {status}")
+
+
+def run_sweep(grid: Grid, root: Path,
+              runner: Callable[[Protocol, Callable[[str], None]], int] = run_subprocess
+              ) -> dict[str, int]:
+    """Run every cell not done yet; returns counts of done, ran, failed cells."""
+    from tqdm import tqdm
+
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "sweep.yaml").write_text(yaml.safe_dump(grid_to_dict(grid), sort_keys=False))
+    planned = plan(grid, root)
+    done = sum(state == "done" for *_, state in planned)
+    counts = {"done": done, "ran": 0, "failed": 0}
+    bar = tqdm(total=len(planned), initial=done, desc=f"sweep {grid.name}", unit="run",
+               file=sys.stdout, dynamic_ncols=True)
+    for cell, protocol, state in planned:
+        if state == "done":
+            continue
+        if state != "missing":  # an interrupted or failed run starts again from scratch
+            bar.write(f"[sweep] {cell.label} {cell.agent} seed {cell.seed}: {state}; "
+                      "running it again")
+            shutil.rmtree(protocol.run_dir)
+        bar.set_postfix_str(f"{cell.label} {cell.agent} seed {cell.seed}")
+
+        def on_line(line: str, cell: Cell = cell) -> None:
+            if line.startswith("[eval] round"):
+                bar.set_postfix_str(f"{cell.label} {cell.agent} s{cell.seed} | " +
+                                    line.split("|")[1].strip())
+
+        code = runner(protocol, on_line)
+        counts["ran"] += 1
+        if cell_state(protocol) != "done":
+            counts["failed"] += 1
+        bar.write(result_line(cell, protocol, code))
+        bar.update(1)
+    bar.close()
+    return counts
+
+
+def grid_to_dict(grid: Grid) -> dict[str, Any]:
+    return {"name": grid.name, "agents": grid.agents, "seeds": grid.seeds,
+            "protocol": grid.protocol,
+            "tasks": [t if n == 0 else {"task": t, "demo_noise": n} for t, n in grid.tasks]}
+
+
+def grid_from_args(args: argparse.Namespace) -> Grid:
+    """The YAML's grid (if any) with the command line's settings on top."""
+    data: dict[str, Any] = {}
+    if args.config:
+        data = yaml.safe_load(resolve_config(args.config).read_text()) or {}
+    if args.name:
+        data["name"] = args.name
+    if args.tasks:
+        data["tasks"] = [{"task": t, "demo_noise": args.demo_noise or 0.0} for t in args.tasks]
+    elif args.demo_noise is not None:
+        data["tasks"] = [{"task": t, "demo_noise": args.demo_noise}
+                         for t, _ in parse_tasks(data.get("tasks") or [])]
+    for key in ("agents", "seeds"):
+        if getattr(args, key):
+            data[key] = getattr(args, key)
+    protocol = dict(data.get("protocol") or {})
+    for key in ("env_steps", "minutes", "preset", "robot", "last_n", "episode_steps", "device"):
+        if getattr(args, key) is not None:
+            protocol[key] = getattr(args, key)
+    data["protocol"] = protocol
+    data.setdefault("name", "default")
+    return grid_from_dict(data)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--config", help="grid YAML (a path or a name in myoe_agent/config)")
+    parser.add_argument("--name", help="sweep name (directory under --root)")
+    parser.add_argument("--tasks", nargs="+")
+    parser.add_argument("--agents", nargs="+")
+    parser.add_argument("--seeds", nargs="+", type=int)
+    parser.add_argument("--demo-noise", type=float, help="demo noise std for every task")
+    parser.add_argument("--env-steps", type=int)
+    parser.add_argument("--minutes", type=float)
+    parser.add_argument("--preset")
+    parser.add_argument("--robot")
+    parser.add_argument("--device")
+    parser.add_argument("--last-n", type=int)
+    parser.add_argument("--episode-steps", type=int)
+    parser.add_argument("--root", default="runs/sweeps", help="sweeps live in <root>/<name>")
+    parser.add_argument("--dry-run", action="store_true", help="list the cells and the "
+                        "estimated time; run nothing")
+    parser.add_argument("--steps-per-s", type=float, help="training env steps/s for the "
+                        "estimate (default: measured per agent on this sweep's finished runs, "
+                        f"else {DEFAULT_STEPS_PER_S:g})")
+    args = parser.parse_args(argv)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    try:
+        grid = grid_from_args(args)
+        root = Path(args.root) / grid.name
+        if args.dry_run:
+            from myoe_agent.core.config import AGENTS
+
+            rates = {} if args.steps_per_s else measured_rates(root)
+            print(describe(grid, root, plan(grid, root), args.steps_per_s or DEFAULT_STEPS_PER_S,
+                           rates, set(AGENTS)))
+            return 0
+        start = time.monotonic()
+        counts = run_sweep(grid, root)
+    except ValueError as err:
+        print(f"sweep: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("\nsweep: interrupted; call it again to resume", file=sys.stderr)
+        return 130
+    print(f"[sweep] {grid.name}: {counts['done']} cells were done, ran {counts['ran']} "
+          f"({counts['failed']} failed) in {format_duration(time.monotonic() - start)}; "
+          f"report: ./myoe run myoe_agent report {root}", flush=True)
+    return 1 if counts["failed"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,149 @@
+"""Sweep grids: parsing, cells and their directories, resuming, re-running bad cells, dry run."""
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from myoe_agent.tools import evaluate, sweep
+
+GRID = {"name": "t", "agents": ["myoe", "mbc"], "seeds": [0, 1],
+        "protocol": {"env_steps": 3000, "minutes": 2, "preset": "tiny"},
+        "tasks": ["drawer-close-v3", {"task": "reach-v3", "demo_noise": 0.3}]}
+
+
+class FakeEvaluate:
+    """Stands in for the evaluate subprocess: writes run.json as evaluate does."""
+
+    def __init__(self, fail: set[tuple[str, int]] = frozenset()) -> None:
+        self.ran: list[evaluate.Protocol] = []
+        self.fail = fail
+
+    def __call__(self, protocol: evaluate.Protocol, on_line) -> int:
+        self.ran.append(protocol)
+        on_line("[eval] round   1 | success 0.40 | last 5 eval: 0.40 | ...")
+        run_dir = Path(protocol.run_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        failed = (protocol.task, protocol.seed) in self.fail
+        stored = dict(dataclasses.asdict(protocol), run_dir=str(run_dir.resolve()))
+        (run_dir / "run.json").write_text(json.dumps({
+            "protocol": stored, "success_last_n": 0.4, "last_n_episodes": 5,
+            "train_env_steps": 3000, "wall_s": 120.0, "interrupted": False,
+            "failed_node": "learner" if failed else None}))
+        return 1 if failed else 0
+
+
+def test_grid_cells_labels_and_directories(tmp_path):
+    grid = sweep.grid_from_dict(GRID)
+    cells = grid.cells()
+    assert len(cells) == 2 * 2 * 2
+    noisy = [c for c in cells if c.demo_noise]
+    assert {c.label for c in noisy} == {"reach-v3+noise0.3"}
+    p = grid.protocol_for(noisy[0], tmp_path)
+    assert (p.task, p.demo_noise, p.preset, p.env_steps, p.minutes) == (
+        "reach-v3", 0.3, "tiny", 3000, 2.0)
+    assert p.last_n == sweep.DEFAULT_PROTOCOL["last_n"]  # the CPU-sized default
+    assert Path(p.run_dir) == tmp_path / "reach-v3+noise0.3" / "myoe" / "seed0"
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"protocol": {"task": "x"}}, "set per cell"),
+    ({"protocol": {"learning_rate": 1}}, "unknown protocol key"),
+    ({"protocol": {"env_steps": 0, "minutes": 0}}, "give a budget"),
+    ({"protocol": {"env_steps": "lots"}}, "must be of type int"),
+    ({"seeds": []}, "no seeds"),
+    ({"tasks": [{"name": "reach-v3"}]}, "a task is a name"),
+    ({"tasks": ["reach-v3", "reach-v3"]}, "listed twice"),
+    ({"colour": "blue"}, "unknown sweep key"),
+])
+def test_bad_grids_say_what_is_wrong(change, message):
+    with pytest.raises(ValueError, match=message):
+        sweep.grid_from_dict({**GRID, **change})
+
+
+def test_evaluate_command_line_gives_back_the_same_protocol(tmp_path):
+    grid = sweep.grid_from_dict({**GRID, "protocol": {**GRID["protocol"],
+                                                      "cameras": ["corner2"]}})
+    protocol = grid.protocol_for(grid.cells()[-1], tmp_path)
+    argv = sweep.evaluate_argv(protocol)
+    assert argv[1:3] == ["-m", "myoe_agent.tools.evaluate"]
+    parser = argparse.ArgumentParser()
+    evaluate.add_arguments(parser, evaluate.Protocol(env_steps=1))
+    assert evaluate.protocol_from_args(parser.parse_args(argv[3:])) == protocol
+
+
+def test_resume_skips_done_cells_and_reruns_bad_ones(tmp_path):
+    grid = sweep.grid_from_dict(GRID)
+    fake = FakeEvaluate(fail={("reach-v3", 1)})
+    counts = sweep.run_sweep(grid, tmp_path, runner=fake)
+    assert counts == {"done": 0, "ran": 8, "failed": 2}
+    assert yaml.safe_load((tmp_path / "sweep.yaml").read_text())["tasks"] == GRID["tasks"]
+    # second call: only the two failed cells, from scratch (their old files are gone)
+    bad = [Path(p.run_dir) for p in fake.ran if (p.task, p.seed) == ("reach-v3", 1)]
+    (bad[0] / "stale-checkpoint").write_text("old")
+    again = FakeEvaluate()
+    counts = sweep.run_sweep(grid, tmp_path, runner=again)
+    assert counts == {"done": 6, "ran": 2, "failed": 0}
+    assert sorted(Path(p.run_dir) for p in again.ran) == sorted(bad)
+    assert not (bad[0] / "stale-checkpoint").exists()
+    assert sweep.run_sweep(grid, tmp_path, runner=FakeEvaluate())["ran"] == 0
+
+
+def test_interrupted_run_is_not_done_and_other_settings_are_refused(tmp_path):
+    grid = sweep.grid_from_dict(GRID)
+    sweep.run_sweep(grid, tmp_path, runner=FakeEvaluate())
+    protocol = grid.protocol_for(grid.cells()[0], tmp_path)
+    path = Path(protocol.run_dir) / "run.json"
+    summary = json.loads(path.read_text())
+    path.write_text(json.dumps(dict(summary, interrupted=True)))
+    assert sweep.cell_state(protocol) == "incomplete: interrupted"
+    path.write_text(json.dumps(summary))
+    assert sweep.cell_state(protocol) == "done"
+    longer = dataclasses.replace(protocol, env_steps=9000)
+    with pytest.raises(ValueError, match="other settings \\(env_steps\\)"):
+        sweep.cell_state(longer)
+
+
+def test_dry_run_lists_cells_and_estimates_time(tmp_path):
+    grid = sweep.grid_from_dict({**GRID, "agents": ["myoe", "laifo"]})
+    sweep.run_sweep(sweep.grid_from_dict({**GRID, "agents": ["myoe"]}), tmp_path,
+                    runner=FakeEvaluate())
+    # the finished fake runs: 3000 steps in 120 s minus start-up, for myoe only
+    rates = sweep.measured_rates(tmp_path)
+    assert rates == {"myoe": pytest.approx(3000 / (120 - sweep.STARTUP_S))}
+    text = sweep.describe(grid, tmp_path, sweep.plan(grid, tmp_path), 50.0, rates,
+                          {"myoe", "mbc"})
+    lines = text.splitlines()
+    assert len(lines) == 1 + 8 + 1
+    assert sum("done" in ln for ln in lines[1:-1]) == 4
+    assert sum("will fail" in ln for ln in lines) == 4  # laifo does not exist yet
+    # 4 laifo cells to run at the default rate: min(2 min, start-up + 3000 / 50) + stop
+    per_cell = min(120.0, sweep.STARTUP_S + 3000 / 50.0) + sweep.STOP_S
+    assert lines[-1].startswith("to run: 4 cells, estimated ")
+    assert sweep.format_duration(4 * per_cell) in lines[-1]
+    assert "myoe 38, laifo 50 (measured; default 50)" in lines[-1]
+
+
+def test_command_line_overrides_the_yaml(tmp_path):
+    config = tmp_path / "grid.yaml"
+    config.write_text(yaml.safe_dump(GRID))
+    parser_args = argparse.Namespace(
+        config=str(config), name="cli", tasks=None, agents=["mbc"], seeds=None,
+        demo_noise=0.5, env_steps=None, minutes=1.0, preset=None, robot=None, device=None,
+        last_n=None, episode_steps=None)
+    grid = sweep.grid_from_args(parser_args)
+    assert grid.name == "cli" and grid.agents == ["mbc"] and grid.seeds == [0, 1]
+    assert grid.tasks == [("drawer-close-v3", 0.5), ("reach-v3", 0.5)]
+    assert grid.protocol["minutes"] == 1.0 and grid.protocol["env_steps"] == 3000
+
+
+def test_shipped_metaworld_grid():
+    path = Path(__file__).parents[1] / "src/myoe_agent/config/sweep_metaworld.yaml"
+    grid = sweep.grid_from_dict(yaml.safe_load(path.read_text()))
+    assert len({task for task, _ in grid.tasks}) >= 6
+    assert sum(noise > 0 for _, noise in grid.tasks) >= 2
+    assert {"myoe", "dreamer_bc", "mbc", "ppo_bc"} <= set(grid.agents)
+    assert len(grid.seeds) >= 2
