@@ -4,11 +4,12 @@
 #   ./myoe run myoe_agent report runs/sweeps/metaworld --bc-floor docs/bc_floor.csv \
 #       --out docs/results
 # Tasks chosen from the BC-floor measurement (docs/bc_floor.md: plain BC from the same five
-# demos, 3 seeds x 50 episodes): six where BC alone stays under 0.7 with perfect demos, and two
-# that BC solves with perfect demos (1.00) but not with noisy ones (expert action noise std
-# 0.6: 0.5-0.6, while the noisy demos themselves still succeed), the paper's imperfect-demo
-# setting. Scripted experts succeed on all eight at 150 steps. Tasks BC already solves (drawer-
-# open, window-close, ...) would make a table that says nothing about MYOE.
+# demos, 3 seeds x 50 episodes): six where BC alone stays under 0.7 with perfect demos, and the
+# paper's imperfect-demo setting (Gaussian noise on the expert's actions) on two: window-open,
+# which BC solves with perfect demos (0.99) but not with noise std 0.6 (0.69 ± 0.24), and
+# handle-pull, whose floor halves with noise std 0.3 (0.47 -> 0.22). On every chosen row the
+# demos succeed, noisy ones included (15 of 15 over 3 seeds at 150 steps). Tasks BC already
+# solves (drawer-open, window-close, ...) would make a table that says nothing about MYOE.
 name: metaworld
 agents: [myoe, dreamer_bc, mbc, ppo_bc]   # ppo_bc arrives with issue 7's baselines
 seeds: [0, 1]
@@ -24,12 +25,12 @@ protocol:
   last_n: 20            # headline: success over the last 20 eval episodes (paper: 100 of 1e6
                         # steps; 80 eval episodes is all a 12000-step run has)
   demos: 5
-tasks:                  # BC floor with perfect demos (mean over 3 seeds), see docs/bc_floor.md
-  - handle-pull-v3          # 0.47
-  - coffee-push-v3          # 0.48
-  - peg-unplug-side-v3      # 0.54
-  - reach-wall-v3           # 0.26
-  - handle-pull-side-v3     # 0.68
-  - coffee-pull-v3          # 0.33
-  - {task: window-open-v3, demo_noise: 0.6}     # 1.00 with perfect demos
-  - {task: coffee-button-v3, demo_noise: 0.6}   # 1.00 with perfect demos
+tasks:                  # BC floor (mean ± std over 3 seeds), see docs/bc_floor.md
+  - handle-pull-v3          # 0.47 ± 0.07
+  - coffee-push-v3          # 0.48 ± 0.11
+  - peg-unplug-side-v3      # 0.43 ± 0.15
+  - reach-wall-v3           # 0.24 ± 0.04
+  - handle-pull-side-v3     # 0.68 ± 0.21
+  - coffee-pull-v3          # 0.33 ± 0.15
+  - {task: window-open-v3, demo_noise: 0.6}   # 0.69 ± 0.24 (0.99 with perfect demos)
+  - {task: handle-pull-v3, demo_noise: 0.3}   # 0.22 ± 0.04 (0.47 with perfect demos)

@@ -291,7 +291,8 @@ def markdown_table(results: list[FloorResult], settings: FloorSettings) -> str:
             f"), {settings.demos} demos of up to {settings.episode_steps} steps, "
             f"{settings.episodes} deterministic eval episodes per seed (fresh goals), seeds "
             f"{', '.join(map(str, seeds))}; mean ± std over seeds. 'demos ok': demos that "
-            "reached success, summed over seeds.\n")
+            f"reached success, over all seeds of the cell ({settings.demos} per seed, so it also "
+            "tells how many seeds a cell has).\n")
     return "\n".join(lines) + "\n" + note
 
 
@@ -327,7 +328,10 @@ def main(argv: list[str] | None = None) -> int:
                     else [], results)
     write_csv(results, out.with_suffix(".csv"))
     table = markdown_table(results, settings)
-    out.with_suffix(".md").write_text("# BC floor\n\n" + table)
+    out.with_suffix(".md").write_text(
+        "# BC floor\n\nPlain behaviour cloning from the five expert demos each run of the "
+        "evaluation protocol gets, per task and demo noise (written by `./myoe run myoe_agent "
+        "bc_floor`; the commands are in docs/results.md).\n\n" + table)
     print(table, flush=True)
     return 0
 
