@@ -102,6 +102,9 @@ def test_interrupted_run_is_not_done_and_other_settings_are_refused(tmp_path):
     assert sweep.cell_state(protocol) == "incomplete: interrupted"
     path.write_text(json.dumps(summary))
     assert sweep.cell_state(protocol) == "done"
+    path.unlink()  # a run that crashed before writing run.json left its directory
+    assert sweep.cell_state(protocol) == "incomplete: no run.json"
+    path.write_text(json.dumps(summary))
     longer = dataclasses.replace(protocol, env_steps=9000)
     with pytest.raises(ValueError, match="other settings \\(env_steps\\)"):
         sweep.cell_state(longer)

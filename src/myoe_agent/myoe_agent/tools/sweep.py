@@ -163,10 +163,12 @@ def resolve_config(name: str) -> Path:
 
 def cell_state(protocol: Protocol) -> str:
     """"done" when run.json holds a complete run of this protocol; else why it must run:
-    "missing", "incomplete: ...". A finished run of another protocol is an error."""
+    "missing" (no directory), "incomplete: ..." (a crashed, interrupted or failed run, whose
+    directory is removed before the cell runs again). A finished run of another protocol is an
+    error."""
     path = Path(protocol.run_dir) / "run.json"
     if not path.exists():
-        return "missing"
+        return "incomplete: no run.json" if path.parent.exists() else "missing"
     try:
         summary = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as err:
