@@ -11,6 +11,16 @@ from myoe_agent.core.point_mass import PointMassEnv
 from myoe_agent.core.spec import RobotSpec
 from myoe_agent.core.synthetic import random_batch
 
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    """Small models on a shared 2-core machine run fastest (and steadiest) on one thread."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 SPEC = RobotSpec(robot="test", task="t", state_dim=5, action_dim=3,
                  action_low=(-2.0, 0.0, -1.0), action_high=(2.0, 1.0, 1.0), goal_dim=2)
 
@@ -171,5 +181,5 @@ def test_parameter_counts_and_sizes():
     assert counts["total"] == sum(p.numel() for p in agent.model.parameters()
                                   if p.requires_grad)
     assert 0 < counts["acting"] < counts["total"]
-    assert agent.batch_size == 4 and agent.sequence_length == 16
+    assert agent.batch_size == 8 and agent.sequence_length == 16
     assert {"action", "rho", "is_expert", "is_first"} <= set(agent.batch_keys())

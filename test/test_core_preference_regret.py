@@ -10,6 +10,17 @@ from myoe_agent.core.agent import Agent
 from myoe_agent.core.config import load_config
 from myoe_agent.core.point_mass import PointMassEnv
 from myoe_agent.core.preference_regret import intrinsic_reward, preference_regret
+from myoe_agent.core.returns import gae
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    """Small models on a shared 2-core machine run fastest (and steadiest) on one thread."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
 
 H, N = 4, 2
 
@@ -47,7 +58,7 @@ def trajectory(ssm, rep_good, pref_good):
     return {"deter": torch.zeros(N, H + 1, ssm.cfg.deter), "stoch": states(rep_good),
             "pstoch": states(pref_good), "prior": torch.zeros(N, H, ssm.latent.raw_size),
             "pprior": torch.zeros(N, H, ssm.latent.raw_size),
-            "action": torch.zeros(N, H + 1, 2)}
+            "action": torch.zeros(N, H + 1, 2), "policy_raw": torch.zeros(N, H + 1, 4)}
 
 
 def test_case1_deviating_from_good_preferences_lowers_the_intrinsic_reward():
@@ -66,14 +77,12 @@ def test_case1_deviating_from_good_preferences_lowers_the_intrinsic_reward():
 def test_case1_following_preferences_gets_the_higher_return_and_advantage():
     model = controlled_model()
     traj = trajectory(model.wm.ssm, rep_good=[True, False], pref_good=[True, True])
-    start_cont = torch.ones(N)
-    _, metrics_both = model.ac.imagination_losses(traj, model.wm, start_cont)
+    losses, metrics = model.ac.imagination_losses(traj, model.wm, torch.ones(N))
+    assert torch.isfinite(metrics["imag/return"]) and losses["policy"].shape == (N, H)
     parts = model.ac.trajectory_rewards(traj, model.wm)
-    from myoe_agent.core.returns import gae
     values = torch.zeros(N, H + 1)
     adv, ret = gae(parts["reward"], values, 0.99 * parts["cont"], 0.95)
     assert ret[0, 0] > ret[1, 0] and adv[0, 0] > adv[1, 0]
-    assert torch.isfinite(metrics_both["imag/return"])
 
 
 def test_case2_sub_optimal_preferences_make_the_regret_term_positive():

@@ -73,8 +73,10 @@ class ActorCritic(nn.Module):
         self.retnorm = ReturnNormalizer()
 
     def dist(self, feat: Tensor) -> BoundedNormal:
-        return BoundedNormal(self.policy(feat), self.heads.policy_min_std,
-                             self.heads.policy_max_std)
+        return self.dist_from_raw(self.policy(feat))
+
+    def dist_from_raw(self, raw: Tensor) -> BoundedNormal:
+        return BoundedNormal(raw, self.heads.policy_min_std, self.heads.policy_max_std)
 
     @torch.no_grad()
     def after_update(self, applied: bool) -> None:
@@ -121,7 +123,7 @@ class ActorCritic(nn.Module):
         advantage, ret = gae(parts["reward"], target, discount, cfg.lam)  # eq. 10-11
         scale = self.retnorm.observe(ret) if cfg.return_norm else torch.ones(())
         advantage = advantage / scale
-        dist = self.dist(ssm.policy_features(traj)[:, :-1].detach())
+        dist = self.dist_from_raw(traj["policy_raw"][:, :-1])
         logp = dist.log_prob(traj["action"][:, :-1])
         ent = dist.entropy()
         losses = {

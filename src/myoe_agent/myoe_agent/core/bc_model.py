@@ -26,7 +26,7 @@ class BCModel(nn.Module):
         super().__init__()
         self.cfg, self.kind = cfg, cfg.bc.kind
         self.action_dim = spec.action_dim
-        self.encoder = ObservationEncoder(spec, cfg.encoder)
+        self.encoder = ObservationEncoder(spec, cfg.encoder, (), cfg.runtime.channels_last)
         bc, h = cfg.bc, cfg.heads
         kw = dict(norm=h.norm, act=h.act)
         inp = self.encoder.out_size

@@ -131,7 +131,6 @@ class BehaviourConfig:
     slow_value_rate: float = 0.02  # EMA rate of the target value network
     slow_target: bool = False  # bootstrap TD with V' (reference) instead of V (paper eq. 10)
     return_norm: bool = True  # DreamerV3 percentile scaling of advantages (reference)
-    repval: float = 0.0  # reference's value loss on replayed states (0.3 there); paper: off
     policy_scale: float = 1.0
     value_scale: float = 1.0
     bc_grad_to_model: bool = True  # reference: the expert term also trains the world model
@@ -207,32 +206,40 @@ def config_hash(config: AgentConfig) -> str:
     return hashlib.sha256(config.to_json().encode()).hexdigest()[:16]
 
 
+# CPU presets take the posterior out of the recurrence ("absolute", DreamerV3's and the
+# reference's option) so the GRU runs as one native call per sequence: several times faster
+# on CPU than stepping the paper's filtering posterior in Python. paper_12m keeps the paper's.
+_FAST_SSM = {"posterior": "absolute", "core": "torch_gru"}
+
 PRESETS: dict[str, dict[str, Any]] = {
-    # Unit tests: seconds.
+    # Unit tests (seconds), and small enough to learn the point mass in a minute or two.
     "tiny": {
-        "encoder": {"mlp_units": 32, "mlp_layers": 1, "cnn_depth": 4},
+        "encoder": {"mlp_units": 64, "mlp_layers": 1, "cnn_depth": 4},
         "query": {"learnable_dim": 8, "units": 16, "cnn_depth": 4},
-        "ssm": {"deter": 32, "hidden": 32, "stoch": 4, "classes": 4},
-        "heads": {"units": 32, "layers": 1, "decoder_units": 32, "decoder_layers": 1},
-        "behaviour": {"horizon": 5},
-        "bc": {"units": 32, "layers": 1, "latent": 4},
+        "ssm": {**_FAST_SSM, "deter": 64, "hidden": 64, "stoch": 8, "classes": 8},
+        "heads": {"units": 64, "layers": 1, "decoder_units": 64, "decoder_layers": 1},
+        "behaviour": {"discount": 0.99},
+        "bc": {"units": 64, "layers": 1, "latent": 4},
         "optim": {"lr": 1e-3},
-        "runtime": {"batch_size": 4, "sequence_length": 16, "autocast": "none"},
+        "runtime": {"batch_size": 8, "sequence_length": 16, "autocast": "none"},
     },
     # The default: state observations, learns a Meta-World task in minutes on 2 cores.
     "cpu": {
-        "ssm": {"deter": 256, "hidden": 256, "stoch": 16, "classes": 16},
-        "behaviour": {"imag_starts": 256},
+        "encoder": {"mlp_units": 128},
+        "ssm": {**_FAST_SSM, "deter": 128, "hidden": 128, "stoch": 16, "classes": 8},
+        "heads": {"units": 128, "decoder_units": 128},
+        "behaviour": {"imag_starts": 128, "discount": 0.99},
     },
     # 64x64 camera, small, for a CPU smoke run.
     "pixels_cpu": {
-        "encoder": {"cnn_depth": 16, "cnn_mults": (1, 2, 3, 4)},
-        "ssm": {"deter": 128, "hidden": 128, "stoch": 16, "classes": 8},
+        "encoder": {"mlp_units": 128, "cnn_depth": 16, "cnn_mults": (1, 2, 3, 4)},
+        "ssm": {**_FAST_SSM, "deter": 128, "hidden": 128, "stoch": 16, "classes": 8},
         "heads": {"units": 128, "decoder_units": 128},
-        "behaviour": {"imag_starts": 128},
+        "behaviour": {"imag_starts": 128, "discount": 0.99},
     },
     # The paper's ~12M-parameter pixel model (reference "12m": deter 2048, hidden 256,
-    # 16x16 latents, 8 GRU blocks), with the reference's optimiser; a GPU job.
+    # 16x16 latents, 8 GRU blocks), the paper's filtering posterior and the reference's
+    # optimiser; a GPU job.
     "paper_12m": {
         "encoder": {"mlp_units": 256, "mlp_layers": 3, "cnn_depth": 32, "cnn_mults": (2, 3, 4, 4),
                     "norm": "rms"},

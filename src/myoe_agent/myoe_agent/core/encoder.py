@@ -38,7 +38,8 @@ def _concat_images(obs: dict[str, Tensor], keys: tuple[str, ...]) -> Tensor:
 class ObservationEncoder(nn.Module):
     """e_t = concat(MLP(symlog(vectors)), CNN(images)); the embedding of o_t."""
 
-    def __init__(self, spec: RobotSpec, cfg: EncoderConfig, goal_image_keys=()) -> None:
+    def __init__(self, spec: RobotSpec, cfg: EncoderConfig, goal_image_keys=(),
+                 channels_last: bool = True) -> None:
         super().__init__()
         self.symlog = cfg.symlog
         self.vec_keys = vector_keys(spec, cfg.include_goal)
@@ -53,7 +54,7 @@ class ObservationEncoder(nn.Module):
         if self.img_keys:
             self.cnn = ConvEncoder(3 * len(self.img_keys), spec.image_height, spec.image_width,
                                    cfg.cnn_depth, cfg.cnn_mults, cfg.cnn_kernel, cfg.norm,
-                                   cfg.act)
+                                   cfg.act, channels_last)
             self.out_size += self.cnn.out_size
 
     def forward(self, obs: dict[str, Tensor]) -> Tensor:
@@ -70,7 +71,7 @@ class ObservationDecoder(nn.Module):
     """p(o_t | s^o_t, h_t) (paper eq. 4b): symlog-MSE for vectors, MSE for images."""
 
     def __init__(self, spec: RobotSpec, inp: int, enc: EncoderConfig, heads: HeadsConfig,
-                 goal_image_keys=()) -> None:
+                 goal_image_keys=(), channels_last: bool = True) -> None:
         super().__init__()
         self.symlog = enc.symlog
         self.vec_keys = vector_keys(spec, enc.include_goal)
@@ -83,7 +84,8 @@ class ObservationDecoder(nn.Module):
         if self.img_keys:
             self.cnn = ConvDecoder(inp, 3 * len(self.img_keys), spec.image_height,
                                    spec.image_width, enc.cnn_depth, enc.cnn_mults,
-                                   enc.cnn_kernel, enc.norm, enc.act)
+                                   enc.cnn_kernel, enc.norm, enc.act, heads.decoder_units,
+                                   channels_last)
 
     def losses(self, feat: Tensor, obs: dict[str, Tensor]) -> dict[str, Tensor]:
         """Negative log-likelihood (up to constants) per sample and key: {key: [N]}."""

@@ -204,8 +204,9 @@ class ConvEncoder(nn.Module):
 
     def __init__(self, channels: int, height: int, width: int, depth: int,
                  mults: tuple[int, ...], kernel: int = 4, norm: str = "layer",
-                 act: str = "silu") -> None:
+                 act: str = "silu", channels_last: bool = True) -> None:
         super().__init__()
+        self.channels_last = channels_last
         factor = 2 ** len(mults)
         if height % factor or width % factor:
             raise ValueError(f"image size {height}x{width} must be divisible by {factor} for "
@@ -221,6 +222,8 @@ class ConvEncoder(nn.Module):
 
     def forward(self, images: Tensor) -> Tensor:
         x = images.permute(0, 3, 1, 2).float() / 255.0 - 0.5  # NHWC memory: channels last
+        if not self.channels_last:
+            x = x.contiguous()
         return self.net(x).flatten(1)
 
 
@@ -229,11 +232,14 @@ class ConvDecoder(nn.Module):
 
     def __init__(self, inp: int, channels: int, height: int, width: int, depth: int,
                  mults: tuple[int, ...], kernel: int = 4, norm: str = "layer",
-                 act: str = "silu") -> None:
+                 act: str = "silu", hidden: int = 0, channels_last: bool = True) -> None:
         super().__init__()
+        self.channels_last = channels_last
         factor = 2 ** len(mults)
         self.min_shape = (depth * mults[-1], height // factor, width // factor)
-        self.project = nn.Linear(inp, math.prod(self.min_shape))
+        # features -> the smallest feature map, through a `hidden`-unit bottleneck if given
+        self.project = MLP(inp, hidden, 1 if hidden else 0, math.prod(self.min_shape),
+                           norm=norm, act=act)
         mods: list[nn.Module] = [ChannelNorm(norm, self.min_shape[0]), activation(act)]
         depths = [depth * m for m in reversed(mults)][1:] + [channels]
         size = self.min_shape[0]
@@ -243,7 +249,6 @@ class ConvDecoder(nn.Module):
                 mods += [ChannelNorm(norm, out), activation(act)]
             size = out
         self.net = nn.Sequential(*mods)
-        self.channels_last = True
 
     def forward(self, feat: Tensor) -> Tensor:
         x = self.project(feat).unflatten(-1, self.min_shape)

@@ -1,7 +1,9 @@
 """A small fast environment: a 2-D point mass that must reach a goal drawn anew every episode.
 
-State [x, y, vx, vy] in the square [-1, 1]^2 with walls; action: an acceleration in [-1, 1]^2;
-goal [gx, gy] in the observation's "goal" (and, optionally, drawn in a 64x64 top-view camera).
+State [x, y, vx, vy, gx - x, gy - y] in the square [-1, 1]^2 with walls (the last two, the
+offset to the goal as goal-conditioned tasks commonly give it, only with relative_goal);
+action: an acceleration in [-1, 1]^2; goal [gx, gy] in the observation's "goal" (and,
+optionally, drawn in a 64x64 top-view camera).
 Dynamics per step: v <- damping v + accel a, p <- p + v (a wall stops the motion across it).
 Success: |p - g| < goal_radius. Rewards: "sparse"/"success" 1 on success, else 0; "dense"
 minus the distance. Episodes run max_episode_steps actions (truncation), or end at the first
@@ -28,7 +30,7 @@ class PointMassEnv:
                  cameras: tuple[str, ...] = (), image_size: int = 64, use_state: bool = True,
                  reward: str = "sparse", terminate_on_success: bool = False,
                  action_repeat: int = 1, goal_radius: float = 0.1, damping: float = 0.8,
-                 accel: float = 0.05) -> None:
+                 accel: float = 0.05, relative_goal: bool = True) -> None:
         if task not in TASKS:
             raise ValueError(f"unknown point mass task {task!r}; tasks: {list(TASKS)}")
         if reward not in REWARDS:
@@ -46,12 +48,14 @@ class PointMassEnv:
         self.reward_mode, self.terminate = reward, terminate_on_success
         self.action_repeat, self.radius = action_repeat, goal_radius
         self.damping, self.accel, self.size = damping, accel, image_size
+        self.relative_goal = relative_goal
+        names = ("x", "y", "vx", "vy") + (("dx", "dy") if relative_goal else ())
         self.spec = RobotSpec(
-            robot="pointmass", task=task, state_dim=4 if use_state else 0, action_dim=2,
+            robot="pointmass", task=task, state_dim=len(names) if use_state else 0, action_dim=2,
             action_low=(-1.0, -1.0), action_high=(1.0, 1.0), camera_names=self.cameras,
             image_height=image_size, image_width=image_size, goal_dim=2,
             goal_description="move the point mass into the goal disc",
-            state_names=("x", "y", "vx", "vy") if use_state else (),
+            state_names=names if use_state else (),
             max_episode_steps=self.max_steps, joint_names=("x", "y"),
             joint_lower=(-1.0, -1.0), joint_upper=(1.0, 1.0))
         self._rng = np.random.default_rng(seed)
@@ -112,9 +116,9 @@ class PointMassEnv:
     def _obs(self, reward: float, *, is_first: bool, is_last: bool, is_terminal: bool,
              success: bool | None = None) -> Obs:
         success = self.distance() < self.radius if success is None else success
+        parts = [self.pos, self.vel] + ([self.goal - self.pos] if self.relative_goal else [])
         obs: Obs = {
-            "state": np.concatenate([self.pos, self.vel]).astype(np.float32)
-            if self.use_state else None,
+            "state": np.concatenate(parts).astype(np.float32) if self.use_state else None,
             "images": {CAMERA: self.render()} if self.cameras else {},
             "goal": self.goal.astype(np.float32),
             "reward": float(reward), "success": bool(success), "is_first": is_first,
@@ -147,7 +151,7 @@ class PointMassExpert:
 
     def act(self, obs: Obs) -> np.ndarray:
         if obs.get("state") is not None:
-            pos, vel = obs["state"][:2], obs["state"][2:]
+            pos, vel = obs["state"][:2], obs["state"][2:4]
         elif self._env is not None:  # pixels only: read the simulator (privileged state)
             pos, vel = self._env.pos, self._env.vel
         else:

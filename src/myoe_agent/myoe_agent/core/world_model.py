@@ -26,13 +26,13 @@ class WorldModel(nn.Module):
     def __init__(self, spec: RobotSpec, cfg: AgentConfig) -> None:
         super().__init__()
         self.cfg = cfg
-        goal_images = cfg.query.goal_image_keys
-        self.encoder = ObservationEncoder(spec, cfg.encoder, goal_images)
+        goal_images, last = cfg.query.goal_image_keys, cfg.runtime.channels_last
+        self.encoder = ObservationEncoder(spec, cfg.encoder, goal_images, last)
         self.query = QueryEncoder(spec, cfg.query, cfg.encoder)
         self.obs_keys = self.encoder.vec_keys + self.encoder.img_keys + tuple(goal_images)
         self.ssm = QMoPSSM(cfg.ssm, self.encoder.out_size, self.query.out_size, spec.action_dim)
         feat, h = self.ssm.rep_size, cfg.heads
-        self.decoder = ObservationDecoder(spec, feat, cfg.encoder, h, goal_images)
+        self.decoder = ObservationDecoder(spec, feat, cfg.encoder, h, goal_images, last)
         self.reward = MLP(feat, h.units, h.layers, 1, norm=h.norm, act=h.act, out_scale=0.0)
         self.cont = MLP(feat, h.units, h.layers, 1, norm=h.norm, act=h.act)
 

@@ -1,0 +1,65 @@
+"""Learning on the point mass (a goal drawn anew every episode, sparse reward, five scripted
+demos): the `tiny` preset of MYOE must reach 0.8 success over the last 20 evaluation episodes in
+under 3 minutes of CPU; Drm-BC and MBC run through the same harness (numbers printed, no bar).
+
+Run with `-s` to see the progress lines and the numbers: ./myoe test test/test_core_learning.py
+-m slow -s
+"""
+
+import time
+
+import pytest
+import torch
+
+from myoe_agent.core.agent import Agent
+from myoe_agent.core.config import load_config
+from myoe_agent.core.point_mass import PointMassEnv, PointMassExpert
+from myoe_agent.core.train_loop import train_online
+
+PRESET = "tiny"
+BUDGET_S = 165.0  # training and the 20 final evaluation episodes, inside the 3-minute limit
+UPDATES_PER_ENV_STEP = 0.5  # the loop's train ratio: one update every two environment steps
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    """On a shared 2-core machine one thread is the fastest and steadiest for these sizes."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def learn(agent_name: str, seed: int = 0):
+    env = PointMassEnv(seed=seed + 1)
+    runtime = load_config(PRESET, agent_name).runtime
+    ratio = UPDATES_PER_ENV_STEP * runtime.batch_size * runtime.sequence_length
+    agent = Agent(load_config(PRESET, agent_name, {"runtime.train_ratio": ratio}), env.spec,
+                  seed=seed)
+    start = time.monotonic()
+    result = train_online(agent, env, PointMassExpert(), budget_s=BUDGET_S, pretrain=150,
+                          eval_every=2, final_eval=20, seed=seed)
+    seconds = time.monotonic() - start
+    print(f"\n{agent_name}: success over the last 20 evaluation episodes "
+          f"{result.success_rate(20):.2f} (train episodes, last 20: "
+          f"{sum(result.train_success[-20:]) / max(1, len(result.train_success[-20:])):.2f}); "
+          f"{result.updates} train steps, {result.env_steps} env steps, "
+          f"{len(result.train_success)} episodes, {seconds:.0f} s")
+    return result, seconds
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+def test_myoe_learns_the_point_mass_in_under_3_minutes():
+    result, seconds = learn("myoe")
+    assert seconds < 180.0
+    assert len(result.eval_success) >= 20
+    assert result.success_rate(20) >= 0.8
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+@pytest.mark.parametrize("baseline", ["dreamer_bc", "mbc"])
+def test_baselines_run_through_the_same_harness(baseline):
+    result, seconds = learn(baseline)
+    assert seconds < 180.0 and len(result.eval_success) >= 20
