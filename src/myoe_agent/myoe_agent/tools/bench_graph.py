@@ -19,14 +19,14 @@ from pathlib import Path
 import numpy as np
 
 from myoe_agent.core.env_api import observation_row
+from myoe_agent.ros_domain import claim_domain_id
 
 
 def inprocess_steps_per_s(robot: str, task: str, preset: str, steps: int,
                           episode_steps: int) -> float:
-    from myoe_sim_bridge.envs.registry import make_env
-
     from myoe_agent.core.agent import Agent
     from myoe_agent.core.config import load_config
+    from myoe_sim_bridge.envs.registry import make_env
 
     env = make_env(robot, task, seed=0, max_episode_steps=episode_steps)
     agent = Agent(load_config(preset), env.spec)
@@ -135,6 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", help="also write the figures to this file")
     args = parser.parse_args(argv)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    claim_domain_id()  # no other graph on this machine may join the measured one
     import torch
 
     torch.set_num_threads(1)  # the actor node is one process on one core in the graph too

@@ -25,15 +25,16 @@ from importlib import metadata
 from pathlib import Path
 
 import rclpy
+from myoe_msgs.msg import EpisodeResult
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from myoe_agent.core.metrics_log import format_duration
 from myoe_agent.nodes import qos
+from myoe_agent.ros_domain import claim_domain_id
 from myoe_agent.tools import episode_log, launch
 from myoe_agent.tools.expert_demos import prepare_demos
-from myoe_msgs.msg import EpisodeResult
 
 VERSIONED = ("torch", "numpy", "mujoco", "metaworld", "robosuite", "gymnasium-robotics",
              "ros-jazzy-rclpy", "safetensors", "rosbags")
@@ -134,8 +135,9 @@ def run(p: Protocol) -> tuple[Path, dict]:
     run_dir = Path(p.run_dir or f"runs/{p.task}-{p.agent}-seed{p.seed}-"
                    f"{time.strftime('%Y%m%d-%H%M%S')}").resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
+    domain = claim_domain_id()  # another graph on this machine must not hear this one
     print(f"[eval] {p.agent}/{p.preset} on {p.robot} {p.task}, seed {p.seed}; run directory "
-          f"{run_dir}", flush=True)
+          f"{run_dir}; ROS_DOMAIN_ID={domain}", flush=True)
     demo_dir = prepare_demos(p.robot, p.task, run_dir / "demos", count=p.demos, seed=p.seed,
                              max_episode_steps=p.episode_steps, noise_std=p.demo_noise,
                              cameras=p.cameras)
