@@ -156,8 +156,9 @@ def tables(runs: list[RunSummary], floor: dict[str, str], first_agents: list[str
         chosen = [r for agents_ in tasks.values() for rs in agents_.values() for r in rs]
         n = sorted({r.last_n for r in chosen})
         got = sorted({r.last_n_episodes for r in chosen})
+        had = str(got[0]) if len(got) == 1 else f"{got[0]}-{got[-1]}"
         parts.append(f"## {benchmark}\n\nSuccess rate over the last {'/'.join(map(str, n))} "
-                     f"eval episodes (runs had {min(got)}-{max(got)}), mean ± std over "
+                     f"eval episodes (runs had {had}), mean ± std over "
                      f"{max_seeds(tasks)} seeds (a number in brackets: fewer seeds); best mean "
                      "in bold.\n\n" + markdown_table(tasks, agents, floor))
     left_out = [r for r in runs if not r.complete]

@@ -9,7 +9,8 @@ does not end the sweep) into runs/sweeps/<name>/<task>/<agent>/seed<k>/, where <
 `+noise<std>` suffix for imperfect demonstrations. A cell whose run.json is complete (not
 interrupted, no failed node) is skipped, so calling the same sweep again resumes it; a cell
 that ended badly is run again from scratch. One progress bar over the cells gives the ETA;
-`--dry-run` lists the cells and the time they are estimated to take.
+`--dry-run` lists the cells and the time they are estimated to take. The sweep holds a
+ROS_DOMAIN_ID of its own, so its graphs never meet another one on this machine.
 
 A grid YAML (a path or a file in myoe_agent's config/):
 
@@ -26,12 +27,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import fcntl
 import json
 import math
 import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -49,6 +52,22 @@ STOP_S = 10.0      # stopping the graph, writing results (after the budget)
 DEFAULT_STEPS_PER_S = 40.0  # training env steps/s through the graph, cpu preset (measured:
                             # 45 on 2 shared cores, drawer-close-v3, 150-step episodes)
 GRID_KEYS = ("name", "tasks", "agents", "seeds", "protocol")
+
+
+def claim_domain_id(first: int = 1, last: int = 100):
+    """A ROS_DOMAIN_ID no other process on this machine holds, as (id, lock handle): the lock
+    files test/conftest.py takes, held while the handle lives. Runs in a domain of their own
+    never talk to another graph's /a0/actor (a second sweep, a test, someone's main job)."""
+    for domain in range(first, last + 1):
+        path = os.path.join(tempfile.gettempdir(), f"myoe-ros-domain-{domain}.lock")
+        handle = open(path, "w")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        return domain, handle
+    raise RuntimeError(f"no free ROS_DOMAIN_ID in {first}..{last}")
 
 
 def task_label(task: str, demo_noise: float) -> str:
@@ -390,6 +409,9 @@ def main(argv: list[str] | None = None) -> int:
             print(describe(grid, root, plan(grid, root), args.steps_per_s or DEFAULT_STEPS_PER_S,
                            rates, set(AGENTS)))
             return 0
+        domain, _lock = claim_domain_id()
+        os.environ["ROS_DOMAIN_ID"] = str(domain)  # every run of this sweep, one at a time
+        print(f"[sweep] ROS_DOMAIN_ID {domain} (held for this sweep)", flush=True)
         start = time.monotonic()
         counts = run_sweep(grid, root)
     except ValueError as err:
