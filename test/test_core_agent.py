@@ -183,3 +183,11 @@ def test_parameter_counts_and_sizes():
     assert 0 < counts["acting"] < counts["total"]
     assert agent.batch_size == 8 and agent.sequence_length == 16
     assert {"action", "rho", "is_expert", "is_first"} <= set(agent.batch_keys())
+
+
+def test_joint_positive_update_stacks_the_batches():
+    agent = make_agent(**{"runtime.positive_update": "joint"})
+    metrics = agent.train(random_batch(SPEC, 4, 16), random_batch(SPEC, 4, 16, seed=1))
+    assert agent.step == 1 and not any(k.startswith("positive/") for k in metrics)
+    with pytest.raises(ValueError, match="one sequence length"):
+        agent.train(random_batch(SPEC, 4, 16), random_batch(SPEC, 4, 8))

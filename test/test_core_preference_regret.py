@@ -58,7 +58,7 @@ def trajectory(ssm, rep_good, pref_good):
     return {"deter": torch.zeros(N, H + 1, ssm.cfg.deter), "stoch": states(rep_good),
             "pstoch": states(pref_good), "prior": torch.zeros(N, H, ssm.latent.raw_size),
             "pprior": torch.zeros(N, H, ssm.latent.raw_size),
-            "action": torch.zeros(N, H + 1, 2), "policy_raw": torch.zeros(N, H + 1, 4)}
+            "action": torch.zeros(N, H + 1, 2)}
 
 
 def test_case1_deviating_from_good_preferences_lowers_the_intrinsic_reward():

@@ -123,7 +123,7 @@ class ActorCritic(nn.Module):
         advantage, ret = gae(parts["reward"], target, discount, cfg.lam)  # eq. 10-11
         scale = self.retnorm.observe(ret) if cfg.return_norm else torch.ones(())
         advantage = advantage / scale
-        dist = self.dist_from_raw(traj["policy_raw"][:, :-1])
+        dist = self.dist(ssm.policy_features(traj)[:, :-1])
         logp = dist.log_prob(traj["action"][:, :-1])
         ent = dist.entropy()
         losses = {

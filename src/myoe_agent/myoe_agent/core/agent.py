@@ -138,10 +138,17 @@ class Agent:
 
     def train(self, batch: Mapping[str, np.ndarray],
               positive: Mapping[str, np.ndarray] | None = None) -> dict[str, float]:
-        """One update on `batch` (and one more on `positive`, metrics prefixed "positive/")."""
-        metrics = self._update(batch)
-        if positive is not None:
-            metrics.update({f"positive/{k}": v for k, v in self._update(positive).items()})
+        """One update on `batch`, and one more on `positive` (metrics prefixed "positive/"),
+        or, with runtime.positive_update "joint", one update on both stacked."""
+        if positive is not None and self.config.runtime.positive_update == "joint":
+            keys = self.batch_keys()
+            _check_same_length(batch, positive)
+            metrics = self._update({k: np.concatenate([np.asarray(batch[k]),
+                                                       np.asarray(positive[k])]) for k in keys})
+        else:
+            metrics = self._update(batch)
+            if positive is not None:
+                metrics.update({f"positive/{k}": v for k, v in self._update(positive).items()})
         self._step += 1
         return metrics
 
@@ -296,6 +303,14 @@ class Agent:
         self._act_gen.set_state(tensors["rng/act"])
         self._step = int(meta["step"])
         self.skipped_updates = int(meta["skipped_updates"])
+
+
+def _check_same_length(batch: Mapping[str, np.ndarray],
+                       positive: Mapping[str, np.ndarray]) -> None:
+    a, b = np.asarray(batch["action"]).shape[1:2], np.asarray(positive["action"]).shape[1:2]
+    if a != b:
+        raise ValueError(f"main and positive batches need one sequence length to be stacked, "
+                         f"got {a[0] if a else '?'} and {b[0] if b else '?'}")
 
 
 def _differences(a: Mapping[str, Any], b: Mapping[str, Any], where: str = "") -> list[str]:

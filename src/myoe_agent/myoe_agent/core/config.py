@@ -163,7 +163,10 @@ class RuntimeConfig:
     batch_size: int = 16
     sequence_length: int = 64
     train_ratio: float = 32.0  # replayed steps per environment step (reference 32)
-    positive_batches: bool = True  # one more update on a batch of the positive table
+    positive_batches: bool = True  # also sample a batch of the positive table (train loop)
+    # "separate": one update on the main batch, then one on the positive batch (reference);
+    # "joint": one update on both batches stacked (half the optimiser steps, ~1.8x faster)
+    positive_update: str = "separate"
     autocast: str = "bf16"  # "bf16" or "none"
     act_autocast: bool = False  # acting is faster in fp32 at batch 1
     channels_last: bool = True
@@ -226,16 +229,16 @@ PRESETS: dict[str, dict[str, Any]] = {
     # The default: state observations, learns a Meta-World task in minutes on 2 cores.
     "cpu": {
         "encoder": {"mlp_units": 128},
-        "ssm": {**_FAST_SSM, "deter": 128, "hidden": 128, "stoch": 16, "classes": 8},
+        "ssm": {**_FAST_SSM, "deter": 128, "hidden": 128, "stoch": 8, "classes": 8},
         "heads": {"units": 128, "decoder_units": 128},
-        "behaviour": {"imag_starts": 128, "discount": 0.99},
+        "behaviour": {"imag_starts": 64, "discount": 0.99},
     },
     # 64x64 camera, small, for a CPU smoke run.
     "pixels_cpu": {
         "encoder": {"mlp_units": 128, "cnn_depth": 16, "cnn_mults": (1, 2, 3, 4)},
-        "ssm": {**_FAST_SSM, "deter": 128, "hidden": 128, "stoch": 16, "classes": 8},
+        "ssm": {**_FAST_SSM, "deter": 128, "hidden": 128, "stoch": 8, "classes": 8},
         "heads": {"units": 128, "decoder_units": 128},
-        "behaviour": {"imag_starts": 128, "discount": 0.99},
+        "behaviour": {"imag_starts": 64, "discount": 0.99},
     },
     # The paper's ~12M-parameter pixel model (reference "12m": deter 2048, hidden 256,
     # 16x16 latents, 8 GRU blocks), the paper's filtering posterior and the reference's
@@ -366,6 +369,7 @@ def _validate(c: AgentConfig) -> None:
     _check_choice("bc.kind", c.bc.kind, ("mlp", "rnn", "vae"))
     _check_choice("optim.clip", c.optim.clip, ("agc", "norm", "none"))
     _check_choice("runtime.autocast", c.runtime.autocast, ("bf16", "none"))
+    _check_choice("runtime.positive_update", c.runtime.positive_update, ("separate", "joint"))
     positive = {"ssm.deter": c.ssm.deter, "ssm.hidden": c.ssm.hidden, "ssm.stoch": c.ssm.stoch,
                 "ssm.classes": c.ssm.classes, "ssm.mixture": c.ssm.mixture,
                 "ssm.blocks": c.ssm.blocks, "behaviour.horizon": c.behaviour.horizon,

@@ -24,6 +24,15 @@ def symexp(x: Tensor) -> Tensor:
     return torch.sign(x) * torch.expm1(torch.abs(x))
 
 
+def softmax(x: Tensor) -> Tensor:
+    """Softmax over the last axis. torch's CPU kernel is slow for a short last axis (2.5 ms for
+    [1024, 16, 8] here, forward alone); over the second-to-last axis of the transposed view it
+    is 6x faster forward and backward, so short axes go that way."""
+    if x.shape[-1] > 64 or x.dim() < 2:
+        return torch.softmax(x, -1)
+    return torch.softmax(x.transpose(-1, -2), -2).transpose(-1, -2)
+
+
 def uniform(shape: tuple[int, ...], generator: torch.Generator | None, like: Tensor) -> Tensor:
     return torch.rand(shape, generator=generator, device=like.device, dtype=torch.float32)
 
@@ -44,7 +53,7 @@ class Categoricals:
         if logits is None:  # filled in by detached()
             return
         logits = logits.float()
-        probs = torch.softmax(logits, -1)
+        probs = softmax(logits)
         if unimix:
             probs = (1.0 - unimix) * probs + unimix / logits.shape[-1]
         self.probs = probs
@@ -61,9 +70,11 @@ class Categoricals:
         return self.sample_with(gumbel(self.probs.shape, generator, self.probs))
 
     def sample_with(self, noise: Tensor) -> Tensor:
-        """Gumbel-max sample for pre-drawn Gumbel noise of the same shape."""
-        index = torch.argmax(self.log_probs.detach() + noise, -1)
-        onehot = F.one_hot(index, self.probs.shape[-1]).to(self.probs.dtype)
+        """Gumbel-max sample for pre-drawn Gumbel noise of the same shape. The one-hot is the
+        position of the maximum (ties have probability zero with continuous noise), which is
+        3x faster on CPU than argmax + one_hot for a short class axis."""
+        z = self.log_probs.detach() + noise
+        onehot = (z == z.amax(-1, keepdim=True)).to(self.probs.dtype)
         if not self.probs.requires_grad:
             return onehot
         return onehot + (self.probs - self.probs.detach())

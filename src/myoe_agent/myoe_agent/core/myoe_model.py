@@ -77,8 +77,8 @@ class MYOEModel(nn.Module):
                                                generator)
         losses = {k: v.mean() for k, v in wm_losses.items()}
         start, query, start_cont = self._starts(seq, batch, generator)
-        traj = imagine(ssm, self.ac.policy, self.ac.dist_from_raw, start, query,
-                       self.cfg.behaviour.horizon, self.action_dim, generator)
+        traj = imagine(ssm, self.ac.dist, start, query, self.cfg.behaviour.horizon,
+                       self.action_dim, generator)
         ac_losses, ac_metrics = self.ac.imagination_losses(traj, self.wm, start_cont)
         losses.update({k: v.mean() for k, v in ac_losses.items()})
         metrics.update(ac_metrics)

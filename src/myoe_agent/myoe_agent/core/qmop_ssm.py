@@ -22,7 +22,7 @@ import torch
 from torch import nn
 
 from myoe_agent.core.config import SSMConfig
-from myoe_agent.core.distributions import LatentSpace
+from myoe_agent.core.distributions import LatentSpace, softmax
 from myoe_agent.core.networks import MLP, FusedGRU, GRUCore, SplitMLP
 
 Tensor = torch.Tensor
@@ -125,7 +125,7 @@ class QMoPSSM(nn.Module):
 
     def mixture_weights(self, query: Tensor) -> Tensor:
         """sigma(W q + b), the M mixture probabilities (eq. 5)."""
-        return torch.softmax(self.gate(query).float(), -1)
+        return softmax(self.gate(query).float())
 
     def _ppost_b(self, embed: Tensor, query: Tensor) -> Tensor:
         return torch.cat([embed, query], -1) if self.cfg.posterior_query else embed
