@@ -10,7 +10,8 @@ does not end the sweep) into runs/sweeps/<name>/<task>/<agent>/seed<k>/, where <
 interrupted, no failed node) is skipped, so calling the same sweep again resumes it; a cell
 that ended badly is run again from scratch. One progress bar over the cells gives the ETA;
 `--dry-run` lists the cells and the time they are estimated to take. The sweep holds a
-ROS_DOMAIN_ID of its own, so its graphs never meet another one on this machine.
+ROS_DOMAIN_ID of its own, so its graphs never meet another one on this machine, and gives its
+nodes one torch thread each unless told otherwise (--torch-threads).
 
 A grid YAML (a path or a file in myoe_agent's config/):
 
@@ -391,6 +392,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--device")
     parser.add_argument("--last-n", type=int)
     parser.add_argument("--episode-steps", type=int)
+    parser.add_argument("--torch-threads", type=int,
+                        default=int(os.environ.get("OMP_NUM_THREADS", "1")),
+                        help="OMP_NUM_THREADS of the runs' nodes (default 1, or the caller's "
+                        "OMP_NUM_THREADS): on a shared 2-core machine two torch threads per node "
+                        "stall whenever other processes hold the cores (docs/bench.txt)")
     parser.add_argument("--root", default="runs/sweeps", help="sweeps live in <root>/<name>")
     parser.add_argument("--dry-run", action="store_true", help="list the cells and the "
                         "estimated time; run nothing")
@@ -411,7 +417,9 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         domain, _lock = claim_domain_id()
         os.environ["ROS_DOMAIN_ID"] = str(domain)  # every run of this sweep, one at a time
-        print(f"[sweep] ROS_DOMAIN_ID {domain} (held for this sweep)", flush=True)
+        os.environ["OMP_NUM_THREADS"] = str(args.torch_threads)
+        print(f"[sweep] ROS_DOMAIN_ID {domain} (held for this sweep), OMP_NUM_THREADS "
+              f"{args.torch_threads} in every node", flush=True)
         start = time.monotonic()
         counts = run_sweep(grid, root)
     except ValueError as err:

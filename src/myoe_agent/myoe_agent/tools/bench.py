@@ -1,0 +1,399 @@
+"""How fast the stack runs: every benchmark in one command, printed and written to a file.
+
+  ./myoe run myoe_agent bench --out docs/bench.txt [--seconds 20] [--updates 5]
+
+Sections, each figure beside the baseline it is a ratio to, measured in the same run:
+  1. closed loop: env steps/s through the ROS graph (sim_bridge + actor processes over DDS)
+     against the plain in-process loop with the same policy and simulator (bench_graph);
+  2. actor inference latency p50/p99 per observation, state and 64x64 image (bench_graph);
+  3. learner updates/s, parameters and peak memory per preset, CPU and (with a GPU) CUDA
+     (bench_agent, one subprocess per preset);
+  4. replay: insert and sample throughput in-process and over DDS, memory per 1e6 steps
+     (bench_replay, as a subprocess);
+  5. scaling: updates/s against batch size (cpu preset) and torch threads (tiny, cpu),
+     updates/s and latency against image size (pixels_cpu), graph env steps/s against the
+     number of actors (tiny preset).
+The defaults keep the whole run under 10 minutes on 2 CPU cores; --seconds and --updates trade
+time for precision. The load average is printed with each section: on a shared machine the
+figures move with it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from myoe_agent.core.metrics_log import format_duration
+
+STATE_PRESETS = ("tiny", "cpu")
+PIXEL_PRESETS = ("pixels_cpu", "paper_12m")
+
+
+class Report:
+    """Lines printed as they come and kept for the output file (rewritten after each section)."""
+
+    def __init__(self, out: Path | None) -> None:
+        self.lines: list[str] = []
+        self.out = out
+        self.start = time.monotonic()
+
+    def say(self, line: str = "") -> None:
+        self.lines.append(line)
+        print(line, flush=True)
+
+    def section(self, title: str) -> None:
+        load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+        self.say()
+        self.say(f"== {title}  [load average {load}; {format_duration(self.elapsed)} in]")
+
+    @property
+    def elapsed(self) -> float:
+        return time.monotonic() - self.start
+
+    def flush(self) -> None:
+        if self.out is not None:
+            self.out.parent.mkdir(parents=True, exist_ok=True)
+            self.out.write_text("\n".join(self.lines) + "\n")
+
+
+def header(report: Report, args: argparse.Namespace) -> None:
+    import torch
+
+    from myoe_agent.tools.evaluate import git_commit
+
+    gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "no GPU"
+    report.say(f"bench: {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} CPUs "
+               f"({platform.processor() or platform.machine()}), {gpu}, torch "
+               f"{torch.__version__}, git {git_commit()}")
+    report.say(f"settings: --seconds {args.seconds:g} --updates {args.updates} "
+               f"--heavy-updates {args.heavy_updates} --calls {args.calls} --threads "
+               f"{args.threads} --replay-steps {args.replay_steps}; {args.task}, episodes of "
+               f"{args.episode_steps} steps")
+
+
+def closed_loop(report: Report, args: argparse.Namespace) -> None:
+    from myoe_agent.tools import bench_graph
+
+    report.section(f"1. closed loop, preset {args.preset}, eval mode, 1 actor")
+    import torch
+
+    graph = graph_env_steps_per_s(1, args, args.preset)
+    torch.set_num_threads(1)  # one process stepping and acting, as bench_graph measures it
+    local_steps = max(500, int(graph.mean * args.seconds))
+    local = bench_graph.inprocess_steps_per_s(args.robot, args.task, args.preset, local_steps,
+                                              args.episode_steps)
+    report.say(f"in-process loop (baseline): {local:8.1f} env steps/s")
+    report.say(f"through the ROS graph:      {graph.text()}   ratio "
+               f"{graph.mean / local:.2f}  (target 0.90)")
+    report.flush()
+    one = graph_env_steps_per_s(1, args, args.preset, {"OMP_NUM_THREADS": "1"})
+    report.say(f"  nodes with OMP_NUM_THREADS=1: {one.text()}   ratio {one.mean / local:.2f}")
+
+
+def latency(report: Report, args: argparse.Namespace) -> None:
+    import torch
+
+    from myoe_agent.tools import bench_graph
+
+    report.section("2. actor inference latency (message decode + agent.act, batch 1, 1 thread)")
+    torch.set_num_threads(1)
+    for preset, cams, target in ((args.preset, (), 2.0), ("pixels_cpu", ("front",), 10.0)):
+        p50, p99 = bench_graph.act_latency_ms(preset, cams, args.calls)
+        what = "64x64 image" if cams else "state"
+        report.say(f"{preset:<10} {what:<12} p50 {p50:7.2f} ms   p99 {p99:7.2f} ms   "
+                   f"(target {target:g} ms)")
+
+
+_ROWS: dict[tuple, dict | None] = {}  # bench_agent results of this run, reused by the scaling
+
+
+def agent_row(preset: str, args: argparse.Namespace, device: str = "cpu",
+              batch: int = 16, threads: int | None = None,
+              timeout: float | None = None) -> dict | None:
+    """bench_agent's measurement of one preset, in its own process (its own peak memory), or
+    None if it failed or ran past --preset-timeout. The heavy paper_12m preset gets fewer
+    timed updates (--heavy-updates)."""
+    threads = threads or args.threads
+    key = (preset, device, batch, threads)
+    if key in _ROWS:
+        return _ROWS[key]
+    updates = args.heavy_updates if preset == "paper_12m" else args.updates
+    cmd = [sys.executable, "-m", "myoe_agent.tools.bench_agent", "--preset", preset,
+           "--updates", str(updates), "--warmup", "1", "--acts", "50", "--device", device,
+           "--threads", str(threads), "--batch", str(batch)]
+    try:
+        proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                              text=True, env=os.environ.copy(),
+                              timeout=timeout or args.preset_timeout)
+    except subprocess.TimeoutExpired:
+        _ROWS[key] = None
+        return None
+    found = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
+    _ROWS[key] = json.loads(found[-1][len("RESULT "):]) if not proc.returncode and found \
+        else None
+    return _ROWS[key]
+
+
+def learner(report: Report, args: argparse.Namespace) -> None:
+    import torch
+
+    report.section(f"3. learner updates/s per preset (myoe, batch 16 x 64, {args.threads} torch "
+                   "thread(s); median and best of the timed updates; CUDA where a GPU is lent)")
+    cuda = torch.cuda.is_available()
+    for preset in STATE_PRESETS + PIXEL_PRESETS:
+        cpu = agent_row(preset, args)
+        if cpu is None:
+            report.say(f"{preset:<10} cpu   failed or ran past {args.preset_timeout:g} s")
+            continue
+        report.say(f"{preset:<10} cpu   {cpu['updates_per_s']:7.2f} updates/s (best "
+                   f"{cpu['best_updates_per_s']:6.2f})   params {cpu['params']['total']:>11,}"
+                   f"   peak {cpu['peak_mib']:6.0f} MiB RSS")
+        if not cuda:
+            report.say(f"{preset:<10} cuda  no GPU")
+            continue
+        gpu = agent_row(preset, args, device="cuda")
+        if gpu is None:
+            report.say(f"{preset:<10} cuda  failed or ran past {args.preset_timeout:g} s")
+            continue
+        report.say(f"{preset:<10} cuda  {gpu['updates_per_s']:7.2f} updates/s   "
+                   f"{gpu['updates_per_s'] / cpu['updates_per_s']:5.1f}x cpu   peak "
+                   f"{gpu['peak_mib']:6.0f} MiB allocated")
+        report.flush()
+
+
+def replay(report: Report, args: argparse.Namespace) -> None:
+    report.section(f"4. replay server: {args.replay_steps:,} steps, one 64x64 camera")
+    cmd = [sys.executable, "-m", "myoe_agent.tools.bench_replay", "--steps",
+           str(args.replay_steps), "--ros"]
+    proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                          env=dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"))
+    for line in proc.stdout.splitlines():
+        if line.startswith(("insert", "sample", "memory")):
+            report.say(line)
+    if proc.returncode:
+        report.say(f"bench_replay failed (exit {proc.returncode}): {proc.stdout[-500:]}")
+
+
+def pixel_row(size: int, args: argparse.Namespace) -> tuple[float, float, float]:
+    """pixels_cpu with one size x size camera: updates/s, act p50 and p99 (ms)."""
+    import torch
+
+    from myoe_agent.core.agent import Agent
+    from myoe_agent.core.config import load_config
+    from myoe_agent.core.spec import RobotSpec
+    from myoe_agent.core.synthetic import random_batch
+
+    spec = RobotSpec(robot="bench", task="bench", state_dim=39, action_dim=4,
+                     action_low=(-1.0,) * 4, action_high=(1.0,) * 4, camera_names=("front",),
+                     image_height=size, image_width=size)
+    torch.set_num_threads(args.threads)
+    agent = Agent(load_config("pixels_cpu"), spec)
+    batch = random_batch(spec, agent.batch_size, agent.sequence_length)
+    agent.train(batch)
+    times = []
+    for _ in range(args.updates):
+        start = time.perf_counter()
+        agent.train(batch)
+        times.append(time.perf_counter() - start)
+    torch.set_num_threads(1)
+    obs = {k: v[:1, 0] for k, v in batch.items() if k in spec.observation_shapes()}
+    obs["is_first"] = np.array([False])
+    state, acts = None, []
+    for i in range(args.calls + 10):
+        start = time.perf_counter()
+        _, state = agent.act(obs, state, "train")
+        if i >= 10:
+            acts.append((time.perf_counter() - start) * 1e3)
+    return (1.0 / float(np.median(times)), float(np.percentile(acts, 50)),
+            float(np.percentile(acts, 99)))
+
+
+def graph_env_steps_per_s(num_actors: int, args: argparse.Namespace, preset: str = "tiny",
+                          node_env: dict[str, str] | None = None) -> GraphRate:
+    """Sum over actors of env steps/s: `num_actors` sim_bridge + actor pairs (eval mode, no
+    learner or replay server) started as bringup starts them (with `node_env` added to their
+    environment), counted over a window after warm-up, polled every second."""
+    import tempfile
+
+    import rclpy
+    from myoe_msgs.srv import Stats
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from myoe_agent.tools import launch
+
+    logs = tempfile.TemporaryDirectory(prefix="myoe-bench-")
+    graph = launch.Graph({
+        "num_actors": num_actors, "agent": {"preset": preset},
+        "robot": {"parameters": {"robot": args.robot, "task": args.task, "seed": 0,
+                                 "max_episode_steps": args.episode_steps}},
+        "actor": {"parameters": {"mode": "eval"}}}, log_dir=Path(logs.name))
+    graph.nodes = [n for n in graph.nodes if "/" in n.name]  # a<i>/robot, a<i>/actor
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("bench_actors", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    clients = [node.create_client(Stats, f"/a{i}/actor/stats") for i in range(num_actors)]
+
+    def total_steps() -> tuple[float, float]:
+        steps = 0.0
+        for client in clients:
+            future = client.call_async(Stats.Request())
+            executor.spin_until_future_complete(future, timeout_sec=10.0)
+            if future.result() is None:
+                raise RuntimeError("an actor's stats service did not answer")
+            steps += dict(zip(future.result().keys, future.result().values))["env_steps"]
+        return time.perf_counter(), steps
+
+    saved = dict(os.environ)
+    os.environ.update(node_env or {})
+    try:
+        graph.start()
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
+    try:
+        for client in clients:
+            if not client.wait_for_service(timeout_sec=120.0):
+                raise RuntimeError("an actor did not come up within 120 s")
+        while total_steps()[1] < 50 * num_actors:
+            if graph.poll_failure():
+                raise RuntimeError(f"{graph.poll_failure().name} died")
+            time.sleep(0.5)
+        points = [total_steps()]
+        while points[-1][0] - points[0][0] < args.seconds:
+            time.sleep(1.0)
+            points.append(total_steps())
+    finally:
+        graph.stop()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        logs.cleanup()
+    return GraphRate.from_points(points)
+
+
+@dataclasses.dataclass
+class GraphRate:
+    """Env steps/s over a window: the mean, the median of its 1-s intervals, and how many
+    seconds the loop ran below a quarter of its fastest second (stalls)."""
+
+    mean: float
+    median: float
+    stalled_s: float
+
+    @classmethod
+    def from_points(cls, points: list[tuple[float, float]]) -> GraphRate:
+        (t0, s0), (t1, s1) = points[0], points[-1]
+        spans = [(b[0] - a[0], (b[1] - a[1]) / (b[0] - a[0])) for a, b in zip(points, points[1:])]
+        rates = [rate for _, rate in spans]
+        stalled = sum(dt for dt, rate in spans if rate < 0.25 * max(rates))
+        median = float(np.median(rates))
+        return cls((s1 - s0) / (t1 - t0), median, stalled)
+
+    def text(self) -> str:
+        return (f"{self.mean:8.1f} env steps/s (1-s median {self.median:6.1f}; "
+                f"{self.stalled_s:4.1f} s stalled)")
+
+
+def scaling(report: Report, args: argparse.Namespace) -> None:
+    report.section("5. scaling (ratios to batch 16, to --threads, to 64x64, to 1 actor)")
+    report.say("batch size, cpu preset, sequence 64:")
+    rows = {b: agent_row("cpu", args, batch=b) for b in (8, 16, 32)}
+    base = rows[16]
+    for b, row in rows.items():
+        if row is None or base is None:
+            report.say(f"  batch {b:>2}: benchmark failed")
+            continue
+        ups = row["updates_per_s"]
+        report.say(f"  batch {b:>2}: {ups:6.2f} updates/s (best {row['best_updates_per_s']:6.2f})"
+                   f" = {ups * b * 64:6.0f} sampled steps/s   ratio "
+                   f"{ups / base['updates_per_s']:.2f}   peak {row['peak_mib']:5.0f} MiB")
+    report.flush()
+    others = sorted({1, 2} - {args.threads})
+    report.say(f"torch threads, batch 16 x 64, ratio to {args.threads} (a row that stalls past "
+               f"{args.thread_timeout:g} s says so):")
+    for preset in STATE_PRESETS:
+        base = agent_row(preset, args)
+        for t in [args.threads] + others:
+            row = base if t == args.threads else agent_row(preset, args, threads=t,
+                                                           timeout=args.thread_timeout)
+            if row is None or base is None:
+                report.say(f"  {preset:<5} {t} thread(s): failed or ran past "
+                           f"{args.thread_timeout:g} s")
+                continue
+            report.say(f"  {preset:<5} {t} thread{'s' if t > 1 else ' '}: "
+                       f"{row['updates_per_s']:6.2f} updates/s (best "
+                       f"{row['best_updates_per_s']:6.2f})   ratio "
+                       f"{row['updates_per_s'] / base['updates_per_s']:.2f}")
+    report.flush()
+    report.say("image size, pixels_cpu preset, one camera:")
+    pix = {s: pixel_row(s, args) for s in (32, 64)}
+    for s, (ups, p50, p99) in pix.items():
+        report.say(f"  {s}x{s}: {ups:6.2f} updates/s (ratio {ups / pix[64][0]:.2f})   act p50 "
+                   f"{p50:6.2f} ms (ratio {p50 / pix[64][1]:.2f})   p99 {p99:6.2f} ms")
+    report.flush()
+    report.say("actors, tiny preset, eval mode (robot + actor processes per actor, "
+               "OMP_NUM_THREADS=1 in the nodes):")
+    speeds = {}
+    for n in (1, 2):
+        speeds[n] = graph_env_steps_per_s(n, args, "tiny", {"OMP_NUM_THREADS": "1"})
+        report.say(f"  {n} actor{'s' if n > 1 else ' '}: {speeds[n].text()} in total   ratio "
+                   f"{speeds[n].mean / speeds[1].mean:.2f}")
+
+
+SECTIONS = {"loop": closed_loop, "latency": latency, "learner": learner, "replay": replay,
+            "scaling": scaling}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", help="also write the figures to this file")
+    parser.add_argument("--robot", default="metaworld")
+    parser.add_argument("--task", default="button-press-v3")
+    parser.add_argument("--preset", default="cpu", help="preset of the closed loop")
+    parser.add_argument("--episode-steps", type=int, default=150)
+    parser.add_argument("--seconds", type=float, default=20.0, help="graph measuring windows")
+    parser.add_argument("--updates", type=int, default=5, help="timed updates per row")
+    parser.add_argument("--calls", type=int, default=300, help="latency samples")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads for updates "
+                        "(1: on a shared 2-core machine two threads stall whenever other "
+                        "processes hold the cores; the scaling section measures both)")
+    parser.add_argument("--thread-timeout", type=float, default=60.0,
+                        help="seconds the other thread count's row may take")
+    parser.add_argument("--heavy-updates", type=int, default=2, help="timed paper_12m updates")
+    parser.add_argument("--preset-timeout", type=float, default=150.0,
+                        help="seconds one preset's measurement may take")
+    parser.add_argument("--replay-steps", type=int, default=10_000)
+    parser.add_argument("--only", nargs="+", choices=sorted(SECTIONS), help="some sections")
+    args = parser.parse_args(argv)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    from myoe_agent.tools.sweep import claim_domain_id
+
+    domain, _lock = claim_domain_id()  # no other graph's /a0/actor answers our stats calls
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    report = Report(Path(args.out) if args.out else None)
+    header(report, args)
+    for name in args.only or SECTIONS:
+        try:
+            SECTIONS[name](report, args)
+        except Exception as err:  # one broken measurement must not lose the others
+            report.say(f"section {name} failed: {type(err).__name__}: {err}")
+        report.flush()
+    report.section("done")
+    report.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
