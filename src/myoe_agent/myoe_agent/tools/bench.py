@@ -255,13 +255,7 @@ def graph_env_steps_per_s(num_actors: int, args: argparse.Namespace, preset: str
             steps += dict(zip(future.result().keys, future.result().values))["env_steps"]
         return time.perf_counter(), steps
 
-    saved = dict(os.environ)
-    os.environ.update(node_env or {})
-    try:
-        graph.start()
-    finally:
-        os.environ.clear()
-        os.environ.update(saved)
+    start_with_env(graph, node_env or {})
     try:
         for client in clients:
             if not client.wait_for_service(timeout_sec=120.0):
@@ -281,6 +275,17 @@ def graph_env_steps_per_s(num_actors: int, args: argparse.Namespace, preset: str
         rclpy.try_shutdown(context=context)
         logs.cleanup()
     return GraphRate.from_points(points)
+
+
+def start_with_env(graph, extra: dict[str, str]) -> None:
+    """Start the graph's processes with `extra` added to the environment they inherit."""
+    saved = dict(os.environ)
+    os.environ.update(extra)
+    try:
+        graph.start()
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
 
 
 @dataclasses.dataclass
