@@ -3,7 +3,6 @@
 import argparse
 import dataclasses
 import json
-import os
 from pathlib import Path
 
 import pytest
@@ -152,14 +151,3 @@ def test_shipped_metaworld_grid():
     assert {"myoe", "dreamer_bc", "mbc", "ppo_bc"} <= set(grid.agents)
     assert len(grid.seeds) >= 2
 
-
-def test_each_sweep_gets_a_domain_of_its_own():
-    first, lock_a = sweep.claim_domain_id()
-    second, lock_b = sweep.claim_domain_id()
-    assert first != second  # the first is held (so is this session's test domain)
-    assert str(first) != os.environ.get("ROS_DOMAIN_ID")
-    lock_a.close()
-    again, lock_c = sweep.claim_domain_id()
-    assert again != second and again <= first  # released with its handle: free again
-    lock_b.close()
-    lock_c.close()

@@ -383,10 +383,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", nargs="+", choices=sorted(SECTIONS), help="some sections")
     args = parser.parse_args(argv)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    from myoe_agent.tools.sweep import claim_domain_id
+    from myoe_agent.ros_domain import claim_domain_id
 
-    domain, _lock = claim_domain_id()  # no other graph's /a0/actor answers our stats calls
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    claim_domain_id()  # no other graph's /a0/actor answers our stats calls; children inherit it
     report = Report(Path(args.out) if args.out else None)
     header(report, args)
     for name in args.only or SECTIONS:

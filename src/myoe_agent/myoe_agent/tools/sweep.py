@@ -28,14 +28,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import fcntl
 import json
 import math
 import os
 import shutil
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -44,6 +42,7 @@ from typing import Any
 import yaml
 
 from myoe_agent.core.metrics_log import format_duration
+from myoe_agent.ros_domain import claim_domain_id
 from myoe_agent.tools.evaluate import Protocol
 
 PER_CELL = ("task", "agent", "seed", "demo_noise", "run_dir")  # set by the grid, not protocol
@@ -53,22 +52,6 @@ STOP_S = 10.0      # stopping the graph, writing results (after the budget)
 DEFAULT_STEPS_PER_S = 40.0  # training env steps/s through the graph, cpu preset (measured:
                             # 45 on 2 shared cores, drawer-close-v3, 150-step episodes)
 GRID_KEYS = ("name", "tasks", "agents", "seeds", "protocol")
-
-
-def claim_domain_id(first: int = 1, last: int = 100):
-    """A ROS_DOMAIN_ID no other process on this machine holds, as (id, lock handle): the lock
-    files test/conftest.py takes, held while the handle lives. Runs in a domain of their own
-    never talk to another graph's /a0/actor (a second sweep, a test, someone's main job)."""
-    for domain in range(first, last + 1):
-        path = os.path.join(tempfile.gettempdir(), f"myoe-ros-domain-{domain}.lock")
-        handle = open(path, "w")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        return domain, handle
-    raise RuntimeError(f"no free ROS_DOMAIN_ID in {first}..{last}")
 
 
 def task_label(task: str, demo_noise: float) -> str:
@@ -415,8 +398,7 @@ def main(argv: list[str] | None = None) -> int:
             print(describe(grid, root, plan(grid, root), args.steps_per_s or DEFAULT_STEPS_PER_S,
                            rates, set(AGENTS)))
             return 0
-        domain, _lock = claim_domain_id()
-        os.environ["ROS_DOMAIN_ID"] = str(domain)  # every run of this sweep, one at a time
+        domain = claim_domain_id()  # held by the sweep; every run of it inherits the claim
         os.environ["OMP_NUM_THREADS"] = str(args.torch_threads)
         print(f"[sweep] ROS_DOMAIN_ID {domain} (held for this sweep), OMP_NUM_THREADS "
               f"{args.torch_threads} in every node", flush=True)
