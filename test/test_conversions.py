@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from myoe_msgs.msg import Action, NamedTensor
 
 from myoe_agent import conversions
-from myoe_msgs.msg import Action, NamedTensor
 
 
 @pytest.mark.parametrize("dtype", ["float32", "uint8", "bool", "int64", "float16"])

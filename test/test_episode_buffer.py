@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from myoe_agent.core import episode
 from myoe_agent.core.episode_buffer import EpisodeBuffer
 from myoe_agent.core.spec import RobotSpec

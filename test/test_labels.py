@@ -3,6 +3,7 @@ procedure (myoe-method.md, "Preference labels")."""
 
 import numpy as np
 import pytest
+
 from myoe_agent.core.labels import (
     LabelConfig,
     is_positive,

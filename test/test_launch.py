@@ -1,6 +1,7 @@
 """The bringup graph description: defaults, checks, and the processes it plans."""
 
 import pytest
+
 from myoe_agent.tools import bringup, launch
 
 

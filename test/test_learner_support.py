@@ -4,6 +4,7 @@ import csv
 
 import pytest
 import torch
+
 from myoe_agent.core import weights_codec
 from myoe_agent.core.checkpoint_dir import CheckpointDir
 from myoe_agent.core.metrics_log import MetricsLog, RateMeter, format_duration

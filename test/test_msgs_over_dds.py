@@ -2,12 +2,12 @@
 custom service round trip."""
 
 import numpy as np
-from myoe_agent.core.spec import RobotSpec
+from myoe_msgs.msg import Observation
+from myoe_msgs.srv import GetSpec, Sample
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from myoe_agent import conversions
-from myoe_msgs.msg import Observation
-from myoe_msgs.srv import GetSpec, Sample
+from myoe_agent.core.spec import RobotSpec
 
 
 def test_observation_with_image_arrives_intact(ros):

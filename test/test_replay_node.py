@@ -6,14 +6,14 @@ import json
 import threading
 
 import numpy as np
-from myoe_agent.core.labels import preference_labels
-from myoe_agent.nodes.replay_server import ReplayServerNode
-from myoe_agent.tools.bench_replay import bench_spec, chunks_of, synthetic_episode
+from myoe_msgs.srv import GetSpec, InsertChunk, Sample, Stats
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
 
 from myoe_agent import conversions
-from myoe_msgs.srv import GetSpec, InsertChunk, Sample, Stats
+from myoe_agent.core.labels import preference_labels
+from myoe_agent.nodes.replay_server import ReplayServerNode
+from myoe_agent.tools.bench_replay import bench_spec, chunks_of, synthetic_episode
 
 SPEC = bench_spec(state_dim=3, action_dim=2, cameras=1, size=8)
 

@@ -1,6 +1,7 @@
 """The samples-per-insert limiter: minimum size, the ratio with its error buffer, no ratio."""
 
 import pytest
+
 from myoe_agent.core.replay.rate_limiter import SampleToInsertRatio
 
 

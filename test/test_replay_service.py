@@ -6,6 +6,7 @@ import time
 
 import numpy as np
 import pytest
+
 from myoe_agent.core.episode_io import save_episode
 from myoe_agent.core.labels import label_episode, preference_labels
 from myoe_agent.core.replay import Chunk, ReplayConfig, ReplayError, ReplayService

@@ -5,6 +5,7 @@
     agent: myoe                 # myoe | dreamer_bc | mbc | mbc_rnn | mbc_vae
     device: cpu
     agent_seed: 0
+    torch_threads: 1            # torch CPU threads (0: one per core); 1 keeps the graph fed on 2 cores
     config_overrides: "{}"      # JSON object of agent config overrides
     mode: train                 # train: sampled actions, episodes stored; eval: deterministic
     eval_interval: 0            # train episodes between evaluation rounds (0: never)

@@ -5,6 +5,7 @@
     agent: myoe
     device: cpu                 # cuda with a GPU
     agent_seed: 0
+    torch_threads: 1            # torch CPU threads (0: one per core); 1 keeps the graph fed on 2 cores
     config_overrides: "{}"
     run_dir: runs/default       # checkpoints/, metrics.csv, tb/
     publish_every: 20           # updates between weight publications

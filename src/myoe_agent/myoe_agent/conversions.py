@@ -11,13 +11,13 @@ from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from myoe_msgs.msg import Action, EpisodeChunk, NamedTensor, Observation
+from myoe_msgs.msg import RobotSpec as RobotSpecMsg
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
 from myoe_agent.core.episode import Episode
 from myoe_agent.core.spec import IMAGE_PREFIX, RobotSpec
-from myoe_msgs.msg import Action, EpisodeChunk, NamedTensor, Observation
-from myoe_msgs.msg import RobotSpec as RobotSpecMsg
 
 # Only plain numeric dtypes cross the wire: no object arrays, nothing that runs code.
 WIRE_DTYPES = frozenset({"float16", "bfloat16", "float32", "float64", "uint8", "int8", "int16",

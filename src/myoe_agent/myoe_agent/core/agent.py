@@ -101,7 +101,8 @@ class Agent:
         tensors, batch = self._obs_tensors(obs, state is None)
         if state is None:
             state = self.initial_state(batch)
-        self.model.eval()
+        if self.model.training:  # a recursive mode switch costs ~1 ms: only when needed
+            self.model.eval()
         with torch.no_grad(), self._autocast(self.config.runtime.act_autocast):
             action, state = self.model.act(tensors, state, mode == "train", self._act_gen)
         action = self._mid + self._half * action.float()
@@ -154,7 +155,8 @@ class Agent:
 
     def _update(self, batch: Mapping[str, np.ndarray]) -> dict[str, float]:
         tensors = self._batch_tensors(batch)
-        self.model.train()
+        if not self.model.training:
+            self.model.train()
         with self._autocast(True):
             losses, metrics = self.model.losses(tensors, self._train_gen)
         scales = self.model.loss_scales()

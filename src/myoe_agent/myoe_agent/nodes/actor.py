@@ -14,6 +14,8 @@ import threading
 
 import numpy as np
 import rclpy
+from myoe_msgs.msg import Action, EpisodeResult, Observation, PolicyWeights
+from myoe_msgs.srv import InsertChunk, Reset, SetMode, Stats
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
@@ -25,8 +27,6 @@ from myoe_agent.core.episode import EpisodeError
 from myoe_agent.core.episode_buffer import EpisodeBuffer
 from myoe_agent.core.spec import RobotSpec
 from myoe_agent.nodes import params, qos
-from myoe_msgs.msg import Action, EpisodeResult, Observation, PolicyWeights
-from myoe_msgs.srv import InsertChunk, Reset, SetMode, Stats
 
 MODES = ("train", "eval")
 

@@ -15,6 +15,8 @@ import time
 from pathlib import Path
 
 import rclpy
+from myoe_msgs.msg import PolicyWeights
+from myoe_msgs.srv import Sample, Stats
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
@@ -26,8 +28,6 @@ from myoe_agent.core.checkpoint_dir import CheckpointDir
 from myoe_agent.core.metrics_log import MetricsLog, RateMeter, format_duration
 from myoe_agent.core.spec import RobotSpec
 from myoe_agent.nodes import params, qos
-from myoe_msgs.msg import PolicyWeights
-from myoe_msgs.srv import Sample, Stats
 
 
 class LearnerNode(Node):

@@ -6,12 +6,12 @@ import json
 from collections.abc import Callable
 from typing import Any
 
+from myoe_msgs.srv import GetSpec
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from myoe_agent import conversions
 from myoe_agent.core.spec import RobotSpec
-from myoe_msgs.srv import GetSpec
 
 
 def declare(node: Node, name: str, default: Any, description: str, read_only: bool = True):
@@ -41,14 +41,22 @@ def declare_agent_params(node: Node) -> dict[str, Any]:
         "agent_seed": declare(node, "agent_seed", 0, "seed of the agent's initialisation"),
         "overrides": declare(node, "config_overrides", "{}", "JSON object of config "
                              "overrides, e.g. {\"batch_size\": 8}"),
+        "torch_threads": declare(node, "torch_threads", 1, "torch CPU threads (0: torch's "
+                                 "default, one per core). 1 is fastest for these small models "
+                                 "when other nodes share the cores: busy-waiting OpenMP "
+                                 "threads starve the rest of the graph"),
     }
 
 
 def make_agent(agent_params: dict[str, Any], spec: RobotSpec):
     """Build the agent these parameters describe (imports torch only here)."""
+    import torch
+
     from myoe_agent.core.agent import Agent
     from myoe_agent.core.config import load_config
 
+    if agent_params["torch_threads"] > 0:
+        torch.set_num_threads(agent_params["torch_threads"])
     try:
         overrides = json.loads(agent_params["overrides"] or "{}")
     except json.JSONDecodeError as err:

@@ -18,6 +18,7 @@ import json
 from pathlib import Path
 
 import rclpy
+from myoe_msgs.srv import InsertChunk, Sample, Stats
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
@@ -30,7 +31,6 @@ from myoe_agent.core.labels import LabelConfig
 from myoe_agent.core.replay import Chunk, ReplayConfig, ReplayError, ReplayService
 from myoe_agent.core.spec import RobotSpec
 from myoe_agent.nodes import params
-from myoe_msgs.srv import InsertChunk, Sample, Stats
 
 
 class ReplayServerNode(Node):

@@ -21,7 +21,6 @@ figures move with it.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import platform
@@ -86,7 +85,8 @@ def closed_loop(report: Report, args: argparse.Namespace) -> None:
     report.section(f"1. closed loop, preset {args.preset}, eval mode, 1 actor")
     import torch
 
-    graph = graph_env_steps_per_s(1, args, args.preset)
+    graph = bench_graph.graph_env_steps_per_s(1, args.robot, args.task, args.preset,
+                                              args.seconds, args.episode_steps)
     torch.set_num_threads(1)  # one process stepping and acting, as bench_graph measures it
     local_steps = max(500, int(graph.mean * args.seconds))
     local = bench_graph.inprocess_steps_per_s(args.robot, args.task, args.preset, local_steps,
@@ -95,7 +95,9 @@ def closed_loop(report: Report, args: argparse.Namespace) -> None:
     report.say(f"through the ROS graph:      {graph.text()}   ratio "
                f"{graph.mean / local:.2f}  (target 0.90)")
     report.flush()
-    one = graph_env_steps_per_s(1, args, args.preset, {"OMP_NUM_THREADS": "1"})
+    one = bench_graph.graph_env_steps_per_s(1, args.robot, args.task, args.preset,
+                                            args.seconds, args.episode_steps,
+                                            {"OMP_NUM_THREADS": "1"})
     report.say(f"  nodes with OMP_NUM_THREADS=1: {one.text()}   ratio {one.mean / local:.2f}")
 
 
@@ -217,100 +219,6 @@ def pixel_row(size: int, args: argparse.Namespace) -> tuple[float, float, float]
             float(np.percentile(acts, 99)))
 
 
-def graph_env_steps_per_s(num_actors: int, args: argparse.Namespace, preset: str = "tiny",
-                          node_env: dict[str, str] | None = None) -> GraphRate:
-    """Sum over actors of env steps/s: `num_actors` sim_bridge + actor pairs (eval mode, no
-    learner or replay server) started as bringup starts them (with `node_env` added to their
-    environment), counted over a window after warm-up, polled every second."""
-    import tempfile
-
-    import rclpy
-    from myoe_msgs.srv import Stats
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-
-    from myoe_agent.tools import launch
-
-    logs = tempfile.TemporaryDirectory(prefix="myoe-bench-")
-    graph = launch.Graph({
-        "num_actors": num_actors, "agent": {"preset": preset},
-        "robot": {"parameters": {"robot": args.robot, "task": args.task, "seed": 0,
-                                 "max_episode_steps": args.episode_steps}},
-        "actor": {"parameters": {"mode": "eval"}}}, log_dir=Path(logs.name))
-    graph.nodes = [n for n in graph.nodes if "/" in n.name]  # a<i>/robot, a<i>/actor
-    context = Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("bench_actors", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    clients = [node.create_client(Stats, f"/a{i}/actor/stats") for i in range(num_actors)]
-
-    def total_steps() -> tuple[float, float]:
-        steps = 0.0
-        for client in clients:
-            future = client.call_async(Stats.Request())
-            executor.spin_until_future_complete(future, timeout_sec=10.0)
-            if future.result() is None:
-                raise RuntimeError("an actor's stats service did not answer")
-            steps += dict(zip(future.result().keys, future.result().values))["env_steps"]
-        return time.perf_counter(), steps
-
-    start_with_env(graph, node_env or {})
-    try:
-        for client in clients:
-            if not client.wait_for_service(timeout_sec=120.0):
-                raise RuntimeError("an actor did not come up within 120 s")
-        while total_steps()[1] < 50 * num_actors:
-            if graph.poll_failure():
-                raise RuntimeError(f"{graph.poll_failure().name} died")
-            time.sleep(0.5)
-        points = [total_steps()]
-        while points[-1][0] - points[0][0] < args.seconds:
-            time.sleep(1.0)
-            points.append(total_steps())
-    finally:
-        graph.stop()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        logs.cleanup()
-    return GraphRate.from_points(points)
-
-
-def start_with_env(graph, extra: dict[str, str]) -> None:
-    """Start the graph's processes with `extra` added to the environment they inherit."""
-    saved = dict(os.environ)
-    os.environ.update(extra)
-    try:
-        graph.start()
-    finally:
-        os.environ.clear()
-        os.environ.update(saved)
-
-
-@dataclasses.dataclass
-class GraphRate:
-    """Env steps/s over a window: the mean, the median of its 1-s intervals, and how many
-    seconds the loop ran below a quarter of its fastest second (stalls)."""
-
-    mean: float
-    median: float
-    stalled_s: float
-
-    @classmethod
-    def from_points(cls, points: list[tuple[float, float]]) -> GraphRate:
-        (t0, s0), (t1, s1) = points[0], points[-1]
-        spans = [(b[0] - a[0], (b[1] - a[1]) / (b[0] - a[0])) for a, b in zip(points, points[1:])]
-        rates = [rate for _, rate in spans]
-        stalled = sum(dt for dt, rate in spans if rate < 0.25 * max(rates))
-        median = float(np.median(rates))
-        return cls((s1 - s0) / (t1 - t0), median, stalled)
-
-    def text(self) -> str:
-        return (f"{self.mean:8.1f} env steps/s (1-s median {self.median:6.1f}; "
-                f"{self.stalled_s:4.1f} s stalled)")
-
-
 def scaling(report: Report, args: argparse.Namespace) -> None:
     report.section("5. scaling (ratios to batch 16, to --threads, to 64x64, to 1 actor)")
     report.say("batch size, cpu preset, sequence 64:")
@@ -350,9 +258,13 @@ def scaling(report: Report, args: argparse.Namespace) -> None:
     report.flush()
     report.say("actors, tiny preset, eval mode (robot + actor processes per actor, "
                "OMP_NUM_THREADS=1 in the nodes):")
+    from myoe_agent.tools import bench_graph
+
     speeds = {}
     for n in (1, 2):
-        speeds[n] = graph_env_steps_per_s(n, args, "tiny", {"OMP_NUM_THREADS": "1"})
+        speeds[n] = bench_graph.graph_env_steps_per_s(n, args.robot, args.task, "tiny",
+                                                      args.seconds, args.episode_steps,
+                                                      {"OMP_NUM_THREADS": "1"})
         report.say(f"  {n} actor{'s' if n > 1 else ' '}: {speeds[n].text()} in total   ratio "
                    f"{speeds[n].mean / speeds[1].mean:.2f}")
 

@@ -11,6 +11,7 @@ The graph loop is the real one: sim_bridge and actor as separate processes over 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -47,50 +48,99 @@ def inprocess_steps_per_s(robot: str, task: str, preset: str, steps: int,
     return steps / elapsed
 
 
-def graph_steps_per_s(robot: str, task: str, preset: str, seconds: float,
-                      episode_steps: int) -> float:
-    """Start sim_bridge + actor (eval mode, nothing stored) and count env steps via the
-    actor's stats over a window after warm-up."""
+def graph_env_steps_per_s(num_actors: int, robot: str, task: str, preset: str, seconds: float,
+                          episode_steps: int,
+                          node_env: dict[str, str] | None = None) -> GraphRate:
+    """Sum over actors of env steps/s: `num_actors` sim_bridge + actor pairs (eval mode, no
+    learner or replay server) started as bringup starts them (with `node_env` added to their
+    environment), counted over a window after warm-up, polled every second."""
+    import tempfile
+
     import rclpy
     from myoe_msgs.srv import Stats
     from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
 
     from myoe_agent.tools import launch
 
+    logs = tempfile.TemporaryDirectory(prefix="myoe-bench-")
     graph = launch.Graph({
+        "num_actors": num_actors, "agent": {"preset": preset},
         "robot": {"parameters": {"robot": robot, "task": task, "seed": 0,
                                  "max_episode_steps": episode_steps}},
-        "agent": {"preset": preset}, "actor": {"parameters": {"mode": "eval"}}})
-    graph.nodes = [n for n in graph.nodes if n.name in ("a0/robot", "a0/actor")]
+        "actor": {"parameters": {"mode": "eval"}}}, log_dir=Path(logs.name))
+    graph.nodes = [n for n in graph.nodes if "/" in n.name]  # a<i>/robot, a<i>/actor
     context = Context()
     rclpy.init(context=context)
-    node = rclpy.create_node("bench_graph", context=context)
-    client = node.create_client(Stats, "/a0/actor/stats")
+    node = rclpy.create_node("bench_actors", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    clients = [node.create_client(Stats, f"/a{i}/actor/stats") for i in range(num_actors)]
 
-    def env_steps() -> tuple[float, float]:
-        future = client.call_async(Stats.Request())
-        rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
-        result = future.result()
-        if result is None:
-            raise RuntimeError("the actor's stats service did not answer")
-        return time.perf_counter(), dict(zip(result.keys, result.values))["env_steps"]
+    def total_steps() -> tuple[float, float]:
+        steps = 0.0
+        for client in clients:
+            future = client.call_async(Stats.Request())
+            executor.spin_until_future_complete(future, timeout_sec=10.0)
+            if future.result() is None:
+                raise RuntimeError("an actor's stats service did not answer")
+            steps += dict(zip(future.result().keys, future.result().values))["env_steps"]
+        return time.perf_counter(), steps
 
-    graph.start()
+    start_with_env(graph, node_env or {})
     try:
-        if not client.wait_for_service(timeout_sec=120.0):
-            raise RuntimeError("the actor did not come up within 120 s")
-        while env_steps()[1] < 50:  # warm-up: agent built, first episode running
+        for client in clients:
+            if not client.wait_for_service(timeout_sec=120.0):
+                raise RuntimeError("an actor did not come up within 120 s")
+        while total_steps()[1] < 50 * num_actors:
             if graph.poll_failure():
                 raise RuntimeError(f"{graph.poll_failure().name} died")
             time.sleep(0.5)
-        t0, s0 = env_steps()
-        time.sleep(seconds)
-        t1, s1 = env_steps()
+        points = [total_steps()]
+        while points[-1][0] - points[0][0] < seconds:
+            time.sleep(1.0)
+            points.append(total_steps())
     finally:
         graph.stop()
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-    return (s1 - s0) / (t1 - t0)
+        logs.cleanup()
+    return GraphRate.from_points(points)
+
+
+def start_with_env(graph, extra: dict[str, str]) -> None:
+    """Start the graph's processes with `extra` added to the environment they inherit."""
+    saved = dict(os.environ)
+    os.environ.update(extra)
+    try:
+        graph.start()
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
+
+
+@dataclasses.dataclass
+class GraphRate:
+    """Env steps/s over a window: the mean, the median of its 1-s intervals, and how many
+    seconds the loop ran below a quarter of its fastest second (stalls)."""
+
+    mean: float
+    median: float
+    stalled_s: float
+
+    @classmethod
+    def from_points(cls, points: list[tuple[float, float]]) -> GraphRate:
+        (t0, s0), (t1, s1) = points[0], points[-1]
+        spans = [(b[0] - a[0], (b[1] - a[1]) / (b[0] - a[0])) for a, b in zip(points, points[1:])]
+        rates = [rate for _, rate in spans]
+        stalled = sum(dt for dt, rate in spans if rate < 0.25 * max(rates))
+        median = float(np.median(rates))
+        return cls((s1 - s0) / (t1 - t0), median, stalled)
+
+    def text(self) -> str:
+        return (f"{self.mean:8.1f} env steps/s (1-s median {self.median:6.1f}; "
+                f"{self.stalled_s:4.1f} s stalled)")
 
 
 def act_latency_ms(preset: str, cameras: tuple[str, ...], calls: int) -> tuple[float, float]:
@@ -153,13 +203,14 @@ def main(argv: list[str] | None = None) -> int:
     p50, p99 = act_latency_ms(args.pixel_preset, ("front",), args.calls)
     say(f"actor latency, 64x64 image ({args.pixel_preset}): p50 {p50:6.2f} ms  p99 "
         f"{p99:6.2f} ms  (target 10 ms)")
-    graph = graph_steps_per_s(args.robot, args.task, args.preset, args.seconds,
-                              args.episode_steps)
+    rate = graph_env_steps_per_s(1, args.robot, args.task, args.preset, args.seconds,
+                                 args.episode_steps)
+    graph = rate.mean
     local_steps = max(200, int(graph * args.seconds))
     local = inprocess_steps_per_s(args.robot, args.task, args.preset, local_steps,
                                   args.episode_steps)
     say(f"closed loop, in-process:   {local:8.1f} env steps/s")
-    say(f"closed loop, ROS graph:    {graph:8.1f} env steps/s")
+    say(f"closed loop, ROS graph:    {rate.text()}")
     say(f"ratio graph / in-process:  {graph / local:8.2f}  (target 0.90)")
     if args.out:
         Path(args.out).write_text("\n".join(lines) + "\n")

@@ -158,10 +158,10 @@ def bench_ros(spec: RobotSpec, steps: int, length: int, batch: int, seq: int,
               parent: str | None = None, samples: int = 20) -> None:
     """The same through the node: InsertChunk and Sample calls over DDS on loopback."""
     import rclpy
+    from myoe_msgs.srv import InsertChunk, Sample
     from rclpy.executors import SingleThreadedExecutor
 
     from myoe_agent import conversions
-    from myoe_msgs.srv import InsertChunk, Sample
 
     episode = synthetic_episode(spec, length, np.random.default_rng(3), success_at=length // 2)
     count = max(1, steps // length)
