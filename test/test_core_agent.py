@@ -191,3 +191,31 @@ def test_joint_positive_update_stacks_the_batches():
     assert agent.step == 1 and not any(k.startswith("positive/") for k in metrics)
     with pytest.raises(ValueError, match="one sequence length"):
         agent.train(random_batch(SPEC, 4, 16), random_batch(SPEC, 4, 8))
+
+
+@pytest.mark.parametrize("agent_name", ["myoe", "mbc_rnn"])
+def test_padded_rows_of_short_episodes_do_not_enter_the_losses(agent_name):
+    """Replay pads sequences of short episodes (real-robot demos are ~10 steps) and marks the
+    padding in `valid`: whatever the padding holds, the losses are those of the real rows."""
+    spec = PointMassEnv().spec
+    agent = Agent(load_config("tiny", agent_name), spec, seed=0)
+    batch = random_batch(spec, 3, 8)
+    batch["is_expert"][:] = True
+    valid = np.ones((3, 8), bool)
+    valid[1, 5:] = False
+    valid[2, 3:] = False
+
+    def losses(columns):
+        tensors = agent._batch_tensors(columns)
+        out, _ = agent.model.losses(tensors, torch.Generator().manual_seed(0))
+        return {k: float(v.detach()) for k, v in out.items()}
+
+    padded = dict(batch, valid=valid)
+    reference = losses(padded)
+    noisy = {k: v.copy() for k, v in padded.items()}
+    rng = np.random.default_rng(1)
+    for key, value in noisy.items():
+        if key != "valid" and value.dtype.kind == "f":
+            value[~valid] = rng.normal(0.0, 5.0, size=value[~valid].shape)
+    assert losses(noisy) == pytest.approx(reference, rel=1e-5, abs=1e-6)
+    assert losses(batch) != pytest.approx(reference, rel=1e-5, abs=1e-6)  # padding counted

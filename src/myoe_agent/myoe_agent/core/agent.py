@@ -227,6 +227,17 @@ class Agent:
             else:
                 out[key] = self._to_device(value, key)
         out["action"] = ((out["action"] - self._mid) / self._half).clamp(-1.0, 1.0)
+        # rows past the end of a short episode are padding (replay sampler's `valid` column);
+        # every loss averages over real rows only
+        valid = batch.get("valid")
+        if valid is None:
+            out["valid"] = torch.ones(lead, dtype=torch.bool, device=self.device)
+        else:
+            valid = np.asarray(valid)
+            if valid.shape != lead:
+                raise ValueError(f"batch column 'valid' has shape {valid.shape}, expected "
+                                 f"{lead} ([B, T])")
+            out["valid"] = torch.from_numpy(valid.astype(bool)).to(self.device)
         return out
 
     def _autocast(self, enabled: bool):

@@ -96,7 +96,7 @@ class BCModel(nn.Module):
         mask = batch["is_expert"]
         if not self.cfg.bc.positive_only_expert:
             mask = mask | (batch["rho"] > 0)
-        mask = (mask & ~batch["is_last"]).float()
+        mask = (mask & ~batch["is_last"] & batch["valid"]).float()
         count = mask.sum().clamp(min=1.0)
         losses: dict[str, Tensor] = {}
         if self.kind == "vae":

@@ -75,7 +75,9 @@ class MYOEModel(nn.Module):
         ssm = self.wm.ssm
         wm_losses, metrics, seq = self.wm.loss(batch, ssm.initial(b, batch["action"].device),
                                                generator)
-        losses = {k: v.mean() for k, v in wm_losses.items()}
+        valid = batch["valid"].float()
+        count = valid.sum().clamp(min=1.0)
+        losses = {k: (v * valid).sum() / count for k, v in wm_losses.items()}  # real rows only
         start, query, start_cont = self._starts(seq, batch, generator)
         traj = imagine(ssm, self.ac.dist, start, query, self.cfg.behaviour.horizon,
                        self.action_dim, generator)
@@ -96,6 +98,10 @@ class MYOEModel(nn.Module):
         flat = {k: seq[k].detach().flatten(0, 1) for k in keys}
         query = seq["query"].detach().flatten(0, 1)
         cont = 1.0 - batch["is_terminal"].float().flatten(0, 1)
+        valid = batch["valid"].flatten()
+        if not bool(valid.all()):  # padded rows of short episodes are no states to start from
+            flat = {key: v[valid] for key, v in flat.items()}
+            query, cont = query[valid], cont[valid]
         n, k = query.shape[0], self.cfg.behaviour.imag_starts
         if 0 < k < n:
             index = torch.randperm(n, generator=generator, device=generator.device
@@ -110,7 +116,7 @@ class MYOEModel(nn.Module):
         mask = batch["is_expert"]
         if self.cfg.behaviour.expert_mask == "positive":
             mask = mask | (batch["rho"] > 0)
-        return (mask & ~batch["is_last"]).float()
+        return (mask & ~batch["is_last"] & batch["valid"]).float()
 
     @torch.no_grad()
     def after_update(self, applied: bool) -> None:
