@@ -17,7 +17,7 @@ import rclpy
 from myoe_msgs.msg import Action, EpisodeResult, Observation, PolicyWeights
 from myoe_msgs.srv import InsertChunk, Reset, SetMode, Stats
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
@@ -60,6 +60,11 @@ class ActorNode(Node):
         self.policy_version = 0
         self._pending: tuple[int, dict] | None = None
         self._lock = threading.Lock()
+        self._weights_ready = threading.Condition()
+        self._weights_msg: PolicyWeights | None = None
+        self._closing = False
+        self._decoder = threading.Thread(target=self.decode_weights_loop, name="weights",
+                                         daemon=True)
         self.counts = {"train_episodes": 0, "eval_episodes": 0, "env_steps": 0,
                        "weights_applied": 0, "weights_refused": 0, "bad_observations": 0,
                        "chunks_sent": 0, "chunks_refused": 0, "chunks_failed": 0}
@@ -88,6 +93,7 @@ class ActorNode(Node):
         self.srv_stats = self.create_service(Stats, "actor/stats", self.on_stats)
         self.tmr_start = self.create_timer(0.1, self.start_first_episode,
                                            callback_group=self._io)
+        self._decoder.start()
         self.ready = True
         self.get_logger().info(f"actor for {spec.robot}/{spec.task} in {self.mode} mode, "
                                f"agent {self.agent_params['agent']}/"
@@ -187,7 +193,23 @@ class ActorNode(Node):
     # --- weights -----------------------------------------------------------------------------
 
     def on_weights(self, msg: PolicyWeights) -> None:
-        """Decode and check in the I/O callback group; the swap happens between two steps."""
+        """Hand the message to the decoding thread (the newest wins); control never waits."""
+        with self._weights_ready:
+            self._weights_msg = msg
+            self._weights_ready.notify()
+
+    def decode_weights_loop(self) -> None:
+        """Decode and check weights off the executor; the swap happens between two steps."""
+        while True:
+            with self._weights_ready:
+                while self._weights_msg is None and not self._closing:
+                    self._weights_ready.wait()
+                if self._closing:
+                    return
+                msg, self._weights_msg = self._weights_msg, None
+            self.decode_weights(msg)
+
+    def decode_weights(self, msg: PolicyWeights) -> None:
         try:
             if msg.config_hash != self.agent.config_hash:
                 raise weights_codec.WeightsError(
@@ -234,12 +256,24 @@ class ActorNode(Node):
         return response
 
 
+    def destroy_node(self) -> None:
+        with self._weights_ready:
+            self._closing = True
+            self._weights_ready.notify()
+        if self._decoder.is_alive():
+            self._decoder.join(timeout=5.0)
+        super().destroy_node()
+
+
 def main(args=None) -> None:
     rclpy.init(args=args)
     node = None
     try:
         node = ActorNode()
-        executor = MultiThreadedExecutor(num_threads=2)
+        # single-threaded on purpose: rclpy's MultiThreadedExecutor re-submits a pending task
+        # (every service answer is one) until a worker picks it up, and on 2 busy cores that
+        # spin took the actor from ~200 to ~10 steps/s; weights decode in a thread of their own
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin_until_future_complete(node.finished)
     except (KeyboardInterrupt, ExternalShutdownException):

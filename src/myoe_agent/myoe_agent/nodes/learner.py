@@ -18,7 +18,7 @@ import rclpy
 from myoe_msgs.msg import PolicyWeights
 from myoe_msgs.srv import Sample, Stats
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
@@ -232,7 +232,9 @@ def main(args=None) -> None:
     node, code = None, 0
     try:
         node = LearnerNode()
-        executor = MultiThreadedExecutor(num_threads=3)
+        # training has a thread of its own; one executor thread serves ROS (rclpy's
+        # MultiThreadedExecutor busy-spins on pending tasks and took the GIL from training)
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin_until_future_complete(node.finished)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -18,8 +18,10 @@ import argparse
 import dataclasses
 import json
 import os
+import signal
 import subprocess
 import sys
+import threading
 import time
 from importlib import metadata
 from pathlib import Path
@@ -149,6 +151,7 @@ def run(p: Protocol) -> tuple[Path, dict]:
     node.create_subscription(EpisodeResult, "/a0/episode_result", progress.on_result, qos.STEPS)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
+    _interrupt_on_signals()
     graph.start()
     dead, interrupted = None, False
     try:
@@ -165,6 +168,20 @@ def run(p: Protocol) -> tuple[Path, dict]:
     rclpy.try_shutdown(context=context)
     summary = write_results(p, run_dir, progress, dead, codes, interrupted)
     return run_dir, summary
+
+
+def _interrupt_on_signals() -> None:
+    """Ctrl-C and SIGTERM end the run the same way (nodes stop and save, results are written),
+    also when started in the background, where SIGINT arrives ignored (and the nodes would
+    inherit that)."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def interrupt(_signum, _frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, interrupt)
+    signal.signal(signal.SIGTERM, interrupt)
 
 
 def write_results(p: Protocol, run_dir: Path, progress: Progress, dead, codes,

@@ -35,7 +35,9 @@ def prepare_demos(robot: str, task: str, out_dir: str | os.PathLike, count: int 
     if len(list(out.glob("*.safetensors"))) >= count:
         print(f"[demos] using the {count} expert episodes in {out}", flush=True)
         return out
-    bags = shipped_bag_dir(robot, task)
+    # the shipped demos are the noise-free expert; noisy demos (the paper's imperfect
+    # demonstrations) are always recorded afresh with the scripted expert
+    bags = shipped_bag_dir(robot, task) if noise_std == 0.0 else None
     if bags is not None:
         from myoe_agent.bags.errors import BagError
         from myoe_agent.tools.bag_to_episodes import convert_bags
