@@ -1,6 +1,7 @@
 """Learning on the point mass (a goal drawn anew every episode, sparse reward, five scripted
 demos): the `tiny` preset of MYOE must reach 0.8 success over the last 20 evaluation episodes in
-under 3 minutes of CPU; Drm-BC and MBC run through the same harness (numbers printed, no bar).
+under 3 minutes of CPU; Drm-BC, MBC and the model-free PPO-BC and LAIfO run through the same
+harness (numbers printed, no bar).
 
 Run with `-s` to see the progress lines and the numbers: ./myoe test test/test_core_learning.py
 -m slow -s
@@ -59,7 +60,7 @@ def test_myoe_learns_the_point_mass_in_under_3_minutes():
 
 @pytest.mark.slow
 @pytest.mark.timeout(400)
-@pytest.mark.parametrize("baseline", ["dreamer_bc", "mbc"])
+@pytest.mark.parametrize("baseline", ["dreamer_bc", "mbc", "ppo_bc", "laifo"])
 def test_baselines_run_through_the_same_harness(baseline):
     result, seconds = learn(baseline)
     assert seconds < 180.0 and len(result.eval_success) >= 20

@@ -1,9 +1,9 @@
 """The agent API the nodes call: act, train, acting weights, checkpoints.
 
 The runtime lives here (device, bf16 autocast, optimiser, gradient clipping, skipped non-finite
-updates, random generators); the learning math lives in myoe_model.py (MYOE, Drm-BC) and
-bc_model.py (MBC baselines). Actions cross this API in the robot's own bounds; inside, the
-models see them normalised to [-1, 1].
+updates, random generators); the learning math lives in myoe_model.py (MYOE, Drm-BC),
+bc_model.py (MBC baselines), ppo_bc.py and laifo.py (model-free PPO baselines). Actions cross
+this API in the robot's own bounds; inside, the models see them normalised to [-1, 1].
 """
 
 from __future__ import annotations
@@ -21,12 +21,23 @@ from myoe_agent.core import checkpoint as ckpt
 from myoe_agent.core.bc_model import BCModel
 from myoe_agent.core.config import AgentConfig, config_hash
 from myoe_agent.core.episode import LABEL_KEYS
+from myoe_agent.core.laifo import LAIfOModel
 from myoe_agent.core.myoe_model import MYOEModel
+from myoe_agent.core.ppo_bc import PPOBCModel
 from myoe_agent.core.spec import RobotSpec
 
 log = logging.getLogger(__name__)
 Tensor = torch.Tensor
 FLAG_COLUMNS = ("is_first", "is_last", "is_terminal", "is_expert")
+
+
+def build_model(config: AgentConfig, spec: RobotSpec) -> torch.nn.Module:
+    """The learner model of config.agent."""
+    if config.is_bc:
+        return BCModel(spec, config)
+    if config.is_ppo:
+        return (LAIfOModel if config.agent == "laifo" else PPOBCModel)(spec, config)
+    return MYOEModel(spec, config)
 
 
 class Agent:
@@ -46,7 +57,7 @@ class Agent:
         self._half = torch.as_tensor((high - low) / 2, device=self.device)
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
-            model = BCModel(spec, config) if config.is_bc else MYOEModel(spec, config)
+            model = build_model(config, spec)
         self.model = model.to(self.device)
         self._named = [(n, p) for n, p in self.model.named_parameters() if p.requires_grad]
         o = config.optim

@@ -149,6 +149,39 @@ class BCConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """The model-free baselines PPO-BC and LAIfO (core/ppo_bc.py, core/laifo.py): MLP policy and
+    value over the encoded observation, PPO's clipped surrogate with GAE-lambda (discount and
+    lambda from `behaviour`) on the replayed sequences. The paper gives no numbers for them."""
+
+    units: int = 256  # policy and value MLPs (presets size them to MYOE's parameter count)
+    layers: int = 2
+    clip: float = 0.2  # PPO epsilon (Schulman et al. 2017)
+    dual_clip: float = 3.0  # bound c A for negative advantages (Ye et al. 2020); 0: off
+    snapshot_every: int = 8  # applied updates between refreshes of the proximal policy pi_old
+    entropy: float = 3e-4  # as MYOE's actor entropy (eq. 13b alpha)
+    value_scale: float = 1.0
+    advantage_norm: bool = True  # per-batch mean/std advantage normalisation (PPO's usual)
+    bc_scale: float = 0.5  # -log pi(a* | o) on expert rows; as MYOE's expert beta (eq. 13c)
+    rl_on_expert: bool = True  # expert rows also enter the PPO and value terms
+
+
+@dataclasses.dataclass(frozen=True)
+class AILConfig:
+    """LAIfO's discriminator D(x_t, x_{t+1}) of expert vs agent transitions (core/laifo.py)."""
+
+    units: int = 256
+    layers: int = 2
+    # "vector": symlog of the state (and goal) vectors; "latent": the critic encoder's detached
+    # embedding (LAIfO's latent, works with cameras); "auto": vector when the robot has one
+    disc_input: str = "auto"
+    grad_penalty: float = 10.0  # (||grad D|| - 1)^2 on interpolations (WGAN-GP; LAIfO uses 10)
+    disc_scale: float = 1.0
+    reward_scale: float = 1.0  # r = reward_scale * -log(1 - D) + task_reward * r_env
+    task_reward: float = 1.0  # 0: pure imitation from observation
+
+
+@dataclasses.dataclass(frozen=True)
 class OptimConfig:
     lr: float = 3e-4
     eps: float = 1e-6
@@ -183,6 +216,8 @@ class AgentConfig:
     wm_loss: WorldModelLossConfig = WorldModelLossConfig()
     behaviour: BehaviourConfig = BehaviourConfig()
     bc: BCConfig = BCConfig()
+    ppo: PPOConfig = PPOConfig()
+    ail: AILConfig = AILConfig()
     optim: OptimConfig = OptimConfig()
     runtime: RuntimeConfig = RuntimeConfig()
 
@@ -192,6 +227,11 @@ class AgentConfig:
     @property
     def is_bc(self) -> bool:
         return self.agent.startswith("mbc")
+
+    @property
+    def is_ppo(self) -> bool:
+        """The model-free PPO baselines (PPO-BC, LAIfO)."""
+        return self.agent in ("ppo_bc", "laifo")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -223,6 +263,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         "heads": {"units": 64, "layers": 1, "decoder_units": 64, "decoder_layers": 1},
         "behaviour": {"discount": 0.99},
         "bc": {"units": 64, "layers": 1, "latent": 4},
+        # the PPO baselines' MLPs sized to MYOE's parameter count at each preset (as the paper
+        # constrains every agent to about the same size); parameter_counts() compares them
+        "ppo": {"units": 208},
+        "ail": {"units": 64},
         "optim": {"lr": 1e-3},
         "runtime": {"batch_size": 8, "sequence_length": 16, "autocast": "none"},
     },
@@ -232,6 +276,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "ssm": {**_FAST_SSM, "deter": 128, "hidden": 128, "stoch": 8, "classes": 8},
         "heads": {"units": 128, "decoder_units": 128},
         "behaviour": {"imag_starts": 64, "discount": 0.99},
+        "ppo": {"units": 384},
+        "ail": {"units": 128},
     },
     # 64x64 camera, small, for a CPU smoke run.
     "pixels_cpu": {
@@ -239,6 +285,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "ssm": {**_FAST_SSM, "deter": 128, "hidden": 128, "stoch": 8, "classes": 8},
         "heads": {"units": 128, "decoder_units": 128},
         "behaviour": {"imag_starts": 64, "discount": 0.99},
+        "ppo": {"units": 288},
+        "ail": {"units": 128},
     },
     # The paper's ~12M-parameter pixel model (reference "12m": deter 2048, hidden 256,
     # 16x16 latents, 8 GRU blocks), the paper's filtering posterior and the reference's
@@ -251,6 +299,7 @@ PRESETS: dict[str, dict[str, Any]] = {
                 "norm": "rms"},
         "heads": {"units": 256, "layers": 1, "decoder_units": 256, "decoder_layers": 3,
                   "norm": "rms"},
+        "ppo": {"units": 1152, "layers": 3},
         "optim": {"lr": 6e-5, "clip": "agc", "clip_value": 0.3, "warmup": 1000, "eps": 1e-20},
         "runtime": {"batch_size": 16, "sequence_length": 64},
     },
@@ -267,6 +316,10 @@ AGENTS: dict[str, dict[str, Any]] = {
     "mbc": {"bc": {"kind": "mlp"}},
     "mbc_rnn": {"bc": {"kind": "rnn"}},
     "mbc_vae": {"bc": {"kind": "vae"}},
+    # PPO-BC: PPO on the replayed sparse reward plus behaviour cloning of expert actions.
+    "ppo_bc": {},
+    # LAIfO: PPO on a discriminator reward over (x_t, x_{t+1}); never sees expert actions.
+    "laifo": {"ppo": {"bc_scale": 0.0, "rl_on_expert": False}},
 }
 
 
@@ -367,6 +420,10 @@ def _validate(c: AgentConfig) -> None:
     _check_choice("wm_loss.mixture_l2", c.wm_loss.mixture_l2, ("sample", "logits"))
     _check_choice("behaviour.expert_mask", c.behaviour.expert_mask, ("expert", "positive"))
     _check_choice("bc.kind", c.bc.kind, ("mlp", "rnn", "vae"))
+    _check_choice("ail.disc_input", c.ail.disc_input, ("auto", "vector", "latent"))
+    if not 0.0 < c.ppo.clip < 1.0 or c.ppo.snapshot_every < 1:
+        raise ValueError(f"ppo.clip must lie in (0, 1) and ppo.snapshot_every be positive, got "
+                         f"{c.ppo.clip} and {c.ppo.snapshot_every}")
     _check_choice("optim.clip", c.optim.clip, ("agc", "norm", "none"))
     _check_choice("runtime.autocast", c.runtime.autocast, ("bf16", "none"))
     _check_choice("runtime.positive_update", c.runtime.positive_update, ("separate", "joint"))
@@ -375,7 +432,8 @@ def _validate(c: AgentConfig) -> None:
                 "ssm.blocks": c.ssm.blocks, "behaviour.horizon": c.behaviour.horizon,
                 "runtime.batch_size": c.runtime.batch_size,
                 "runtime.sequence_length": c.runtime.sequence_length,
-                "encoder.mlp_units": c.encoder.mlp_units, "heads.units": c.heads.units}
+                "encoder.mlp_units": c.encoder.mlp_units, "heads.units": c.heads.units,
+                "ppo.units": c.ppo.units, "ail.units": c.ail.units}
     for name, value in positive.items():
         if value <= 0:
             raise ValueError(f"config {name} must be positive, got {value}")
