@@ -1,12 +1,15 @@
 """Learning on the point mass (a goal drawn anew every episode, sparse reward, five scripted
 demos): the `tiny` preset of MYOE must reach 0.8 success over the last 20 evaluation episodes in
 under 3 minutes of CPU; Drm-BC, MBC and the model-free PPO-BC and LAIfO run through the same
-harness (numbers printed, no bar).
+harness (numbers printed, no bar). To keep CI short the baselines get MYOE_BASELINE_BUDGET_S
+seconds (default 40: they must run and evaluate); their learning numbers come from
+MYOE_BASELINE_BUDGET_S=165, the budget MYOE has.
 
 Run with `-s` to see the progress lines and the numbers: ./myoe test test/test_core_learning.py
 -m slow -s
 """
 
+import os
 import time
 
 import pytest
@@ -19,6 +22,7 @@ from myoe_agent.core.train_loop import train_online
 
 PRESET = "tiny"
 BUDGET_S = 165.0  # training and the 20 final evaluation episodes, inside the 3-minute limit
+BASELINE_BUDGET_S = float(os.environ.get("MYOE_BASELINE_BUDGET_S", "40"))
 UPDATES_PER_ENV_STEP = 0.5  # the loop's train ratio: one update every two environment steps
 
 
@@ -31,14 +35,14 @@ def one_thread():
     torch.set_num_threads(threads)
 
 
-def learn(agent_name: str, seed: int = 0):
+def learn(agent_name: str, seed: int = 0, budget_s: float = BUDGET_S):
     env = PointMassEnv(seed=seed + 1)
     runtime = load_config(PRESET, agent_name).runtime
     ratio = UPDATES_PER_ENV_STEP * runtime.batch_size * runtime.sequence_length
     agent = Agent(load_config(PRESET, agent_name, {"runtime.train_ratio": ratio}), env.spec,
                   seed=seed)
     start = time.monotonic()
-    result = train_online(agent, env, PointMassExpert(), budget_s=BUDGET_S, pretrain=150,
+    result = train_online(agent, env, PointMassExpert(), budget_s=budget_s, pretrain=150,
                           eval_every=2, final_eval=20, seed=seed)
     seconds = time.monotonic() - start
     print(f"\n{agent_name}: success over the last 20 evaluation episodes "
@@ -62,5 +66,6 @@ def test_myoe_learns_the_point_mass_in_under_3_minutes():
 @pytest.mark.timeout(400)
 @pytest.mark.parametrize("baseline", ["dreamer_bc", "mbc", "ppo_bc", "laifo"])
 def test_baselines_run_through_the_same_harness(baseline):
-    result, seconds = learn(baseline)
-    assert seconds < 180.0 and len(result.eval_success) >= 20
+    result, seconds = learn(baseline, budget_s=BASELINE_BUDGET_S)
+    assert seconds < BASELINE_BUDGET_S + 15.0 and len(result.eval_success) >= 20
+    assert result.updates > 0

@@ -11,12 +11,14 @@ Interfaces (relative names follow the node's namespace, so one namespace holds o
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 import rclpy
 from myoe_msgs.msg import Action, EpisodeResult, Observation, PolicyWeights
 from myoe_msgs.srv import InsertChunk, Reset, SetMode, Stats
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
@@ -29,6 +31,7 @@ from myoe_agent.core.spec import RobotSpec
 from myoe_agent.nodes import params, qos
 
 MODES = ("train", "eval")
+STOP_WAIT_S = 10.0  # after max_episodes: how long the last inserts may take to be answered
 
 
 class ActorNode(Node):
@@ -60,6 +63,7 @@ class ActorNode(Node):
         self.policy_version = 0
         self._pending: tuple[int, dict] | None = None
         self._lock = threading.Lock()
+        self._inserts_in_flight = 0
         self._weights_ready = threading.Condition()
         self._weights_msg: PolicyWeights | None = None
         self._closing = False
@@ -112,8 +116,11 @@ class ActorNode(Node):
 
     def request_reset(self, seed: int = -1) -> None:
         if self.max_episodes and self.episodes_done >= self.max_episodes:
-            self.get_logger().info(f"{self.episodes_done} episodes done; stopping")
-            self.finished.set_result(True)
+            self.get_logger().info(f"{self.episodes_done} episodes done; stopping once the "
+                                   f"replay server has answered the last inserts")
+            self._stop_deadline = time.monotonic() + STOP_WAIT_S
+            self.tmr_stop = self.create_timer(0.05, self.finish_when_delivered,
+                                              callback_group=self._io)
             return
         self.cli_reset.call_async(Reset.Request(seed=seed))
 
@@ -177,11 +184,27 @@ class ActorNode(Node):
             chunk = conversions.episode_to_chunk(
                 columns, source=self._name, episode_id=self.episode_id, chunk_index=index,
                 is_final=final, mode=mode, stamp=self.get_clock().now().to_msg())
+            self._inserts_in_flight += 1
             self.cli_insert.call_async(InsertChunk.Request(chunk=chunk)).add_done_callback(
                 self.on_insert_answer)
             self.counts["chunks_sent"] += 1
 
+    def finish_when_delivered(self) -> None:
+        """End (max_episodes reached) when every insert is answered and the last results are
+        acknowledged, or STOP_WAIT_S after the last episode: exiting at once lost them."""
+        if self.finished.done():
+            return
+        if self._inserts_in_flight > 0 and time.monotonic() < self._stop_deadline:
+            return
+        if self._inserts_in_flight > 0:
+            self.get_logger().error(f"{self._inserts_in_flight} inserts unanswered after "
+                                    f"{STOP_WAIT_S:g} s; stopping anyway")
+        self.pub_result.wait_for_all_acked(Duration(seconds=2.0))
+        self.tmr_stop.cancel()
+        self.finished.set_result(True)
+
     def on_insert_answer(self, future) -> None:
+        self._inserts_in_flight -= 1
         answer = future.result()
         if answer is None:
             self.counts["chunks_failed"] += 1
