@@ -43,17 +43,7 @@ def test_policy_input_needs_state():
     assert bc_floor.policy_input({"state": np.ones(3), "goal": None}).shape == (3,)
 
 
-@pytest.fixture
-def one_thread():
-    import torch
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # as the tool runs; several threads crawl on a busy machine
-    yield
-    torch.set_num_threads(threads)
-
-
-def test_mlp_policy_fits_a_smooth_mapping(one_thread):
+def test_mlp_policy_fits_a_smooth_mapping():  # one torch thread: conftest, as the tool runs
     rng = np.random.default_rng(0)
     obs = rng.normal(size=(400, 4)).astype(np.float32) * [1, 10, 0.1, 1] + [0, 5, 0, 0]
     act = np.tanh(np.stack([obs[:, 0] - obs[:, 2] * 5, (obs[:, 1] - 5) / 10], 1))

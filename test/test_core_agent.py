@@ -11,16 +11,6 @@ from myoe_agent.core.point_mass import PointMassEnv
 from myoe_agent.core.spec import RobotSpec
 from myoe_agent.core.synthetic import random_batch
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """Small models on a shared 2-core machine run fastest (and steadiest) on one thread."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 SPEC = RobotSpec(robot="test", task="t", state_dim=5, action_dim=3,
                  action_low=(-2.0, 0.0, -1.0), action_high=(2.0, 1.0, 1.0), goal_dim=2)
 
@@ -140,13 +130,16 @@ def test_acting_weights_round_trip_and_mismatches_are_refused():
         assert torch.equal(value, before[key]), "a refused load changed weights"
 
 
-@pytest.mark.parametrize("name", ["myoe", "mbc_vae"])
-def test_checkpoint_resumes_bit_for_bit(tmp_path, name):
+@pytest.mark.parametrize("name, overrides", [("myoe", {}), ("mbc_vae", {}),
+                                             ("ppo_bc", {"ppo.snapshot_every": 2}),
+                                             ("laifo", {})])
+def test_checkpoint_resumes_bit_for_bit(tmp_path, name, overrides):
+    """(ppo_bc with a policy snapshot every 2 updates: the snapshot is part of the state.)"""
     batches = [random_batch(SPEC, 4, 16, seed=i) for i in range(5)]
-    straight = make_agent(name)
+    straight = make_agent(name, **overrides)
     for batch in batches:
         straight.train(batch, batch)
-    resumed = make_agent(name)
+    resumed = make_agent(name, **overrides)
     for batch in batches[:2]:
         resumed.train(batch, batch)
     path = tmp_path / "agent.ckpt"

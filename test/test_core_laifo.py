@@ -12,15 +12,6 @@ from myoe_agent.core.laifo import Discriminator, LAIfOModel, discriminator_loss,
 from myoe_agent.core.spec import RobotSpec
 from myoe_agent.core.synthetic import random_batch
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 SPEC = RobotSpec(robot="test", task="t", state_dim=4, action_dim=2,
                  action_low=(-1.0, -1.0), action_high=(1.0, 1.0), goal_dim=2)
 
@@ -140,26 +131,6 @@ def test_task_reward_is_added_to_the_imitation_reward():
             tensors, torch.zeros(2, 8, 0), torch.ones(2, 7, dtype=torch.bool),
             torch.Generator().manual_seed(0))
     torch.testing.assert_close(rewards[2.0] - rewards[0.0], torch.full((2, 7), 2.0))
-
-
-def test_checkpoint_resumes_bit_for_bit(tmp_path):
-    batches = [random_batch(SPEC, 4, 16, seed=i, expert_fraction=0.5) for i in range(5)]
-    straight = make_agent()
-    for batch in batches:
-        straight.train(batch, batch)
-    resumed = make_agent()
-    for batch in batches[:2]:
-        resumed.train(batch, batch)
-    path = tmp_path / "agent.ckpt"
-    resumed.save_checkpoint(path)
-    resumed = Agent.load_checkpoint(path, SPEC)
-    for batch in batches[2:]:
-        resumed.train(batch, batch)
-    for key, value in straight.model.state_dict().items():
-        assert torch.equal(value, resumed.model.state_dict()[key]), key
-    obs = observation()
-    np.testing.assert_array_equal(straight.act(obs, None, "train")[0],
-                                  resumed.act(obs, None, "train")[0])
 
 
 def test_acting_weights_round_trip_without_the_discriminator():

@@ -13,7 +13,6 @@ import os
 import time
 
 import pytest
-import torch
 
 from myoe_agent.core.agent import Agent
 from myoe_agent.core.config import load_config
@@ -26,13 +25,6 @@ BASELINE_BUDGET_S = float(os.environ.get("MYOE_BASELINE_BUDGET_S", "40"))
 UPDATES_PER_ENV_STEP = 0.5  # the loop's train ratio: one update every two environment steps
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """On a shared 2-core machine one thread is the fastest and steadiest for these sizes."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def learn(agent_name: str, seed: int = 0, budget_s: float = BUDGET_S):

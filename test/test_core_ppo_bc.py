@@ -19,15 +19,6 @@ from myoe_agent.core.ppo_bc import (
 from myoe_agent.core.spec import RobotSpec
 from myoe_agent.core.synthetic import random_batch
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 SPEC = RobotSpec(robot="test", task="t", state_dim=5, action_dim=3,
                  action_low=(-2.0, 0.0, -1.0), action_high=(2.0, 1.0, 1.0), goal_dim=2)
 
@@ -185,25 +176,12 @@ def test_padded_rows_change_nothing():
         torch.testing.assert_close(a[key], b[key], msg=key)
 
 
-def test_checkpoint_resumes_bit_for_bit(tmp_path):
-    batches = [random_batch(SPEC, 4, 16, seed=i) for i in range(5)]
-    straight = make_agent(**{"ppo.snapshot_every": 2})
-    for batch in batches:
-        straight.train(batch, batch)
-    resumed = make_agent(**{"ppo.snapshot_every": 2})
-    for batch in batches[:2]:
-        resumed.train(batch, batch)
+def test_checkpoint_of_another_agent_is_refused(tmp_path):
+    """(Bit-for-bit resume, with the policy snapshot, is in test_core_agent.py.)"""
+    agent = make_agent()
+    agent.train(random_batch(SPEC, 4, 16, seed=0))
     path = tmp_path / "agent.ckpt"
-    resumed.save_checkpoint(path)
-    resumed = Agent.load_checkpoint(path, SPEC)
-    assert resumed.step == 2 and resumed.config_hash == straight.config_hash
-    for batch in batches[2:]:
-        resumed.train(batch, batch)
-    for key, value in straight.model.state_dict().items():
-        assert torch.equal(value, resumed.model.state_dict()[key]), key
-    obs = observation()
-    np.testing.assert_array_equal(straight.act(obs, None, "train")[0],
-                                  resumed.act(obs, None, "train")[0])
+    agent.save_checkpoint(path)
     with pytest.raises(ValueError, match="another agent config"):
         Agent.load_checkpoint(path, SPEC, config=load_config("tiny", "laifo"))
 

@@ -12,16 +12,6 @@ from myoe_agent.core.point_mass import PointMassEnv
 from myoe_agent.core.preference_regret import intrinsic_reward, preference_regret
 from myoe_agent.core.returns import gae
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """Small models on a shared 2-core machine run fastest (and steadiest) on one thread."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 H, N = 4, 2
 
 

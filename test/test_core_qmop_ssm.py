@@ -9,16 +9,6 @@ from myoe_agent.core.config import load_config
 from myoe_agent.core.networks import FusedGRU, GRUCore
 from myoe_agent.core.qmop_ssm import QMoPSSM
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """Small models on a shared 2-core machine run fastest (and steadiest) on one thread."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 B, T, E, Q, A = 3, 9, 10, 6, 2
 VARIANTS = list(itertools.product(["filter", "absolute"], ["dreamer", "torch_gru"],
                                   ["shared", "separate"]))

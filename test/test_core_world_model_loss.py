@@ -10,16 +10,6 @@ from myoe_agent.core.distributions import LatentSpace
 from myoe_agent.core.point_mass import PointMassEnv
 from myoe_agent.core.synthetic import random_batch
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """Small models on a shared 2-core machine run fastest (and steadiest) on one thread."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 PREF_TERMS = ("prefdyn", "prefrep", "dist")
 
 

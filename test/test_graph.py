@@ -19,6 +19,9 @@ from myoe_agent.tools.expert_demos import prepare_demos
 pytestmark = pytest.mark.slow
 
 EPISODE_STEPS = 40
+# the tiny preset imagines from all B*T replayed states; 64 of them (as the cpu preset) make an
+# update ~3x faster, and the graph's mechanics, not the learning, are under test here
+AGENT_CONFIG = '{"behaviour.imag_starts": 64}'
 
 
 def overrides(**values) -> list[Parameter]:
@@ -35,12 +38,17 @@ def make_bridge(ros):
 def make_replay(ros, directory, demos):
     return ros.add(ReplayServerNode(context=ros.context, parameter_overrides=overrides(
         directory=str(directory), demo_paths=[str(demos)], min_size_to_sample=64,
-        samples_per_insert=8.0, error_buffer=2048.0)))
+        samples_per_insert=8.0, error_buffer=2048.0,
+        # a rate-limited sample answers "not ready" at once instead of holding one of the
+        # shared executor's workers for up to a second: with every node in this one process,
+        # rclpy's MultiThreadedExecutor busy-spins on pending tasks while its workers are held
+        max_sample_wait_s=0.05)))
 
 
 def make_learner(ros, run_dir, max_updates=0):
     return ros.add(LearnerNode(context=ros.context, parameter_overrides=overrides(
-        preset="tiny", run_dir=str(run_dir), publish_every=5, log_every_s=2.0,
+        preset="tiny", config_overrides=AGENT_CONFIG, run_dir=str(run_dir), publish_every=5,
+        log_every_s=2.0,
         checkpoint_every_s=3600.0, max_updates=max_updates, tensorboard=False)))
 
 
@@ -60,7 +68,7 @@ def test_graph_learns_in_the_loop_and_restarts(ros_mt, tmp_path, demos):
     replay = make_replay(ros, tmp_path / "replay", demos)
     learner = make_learner(ros, tmp_path / "learner")
     actor = ros.add(ActorNode(context=ros.context, parameter_overrides=overrides(
-        preset="tiny", eval_interval=3, eval_episodes=1)))
+        preset="tiny", config_overrides=AGENT_CONFIG, eval_interval=3, eval_episodes=1)))
 
     ros.spin_until(lambda: actor.ready and actor.counts["env_steps"] >= 300, 240,
                    "the actor to take 300 env steps")

@@ -22,6 +22,7 @@ from myoe_7bot_driver.sevenbot_arm import SevenBotArm, degrees_per_tick
 from myoe_agent.hardware.backend import SerialFault
 from myoe_agent.hardware.hardware_node import HardwareNode
 from myoe_agent.nodes import params
+from myoe_agent.nodes.spin import spin
 
 
 class SevenBotNode(HardwareNode):
@@ -91,7 +92,7 @@ def main(args=None) -> int:
         node = SevenBotNode()
         executor = MultiThreadedExecutor(num_threads=3)
         executor.add_node(node)
-        executor.spin()
+        spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (SerialFault, ValueError) as err:  # the start-up checks: missing servos, bad parameters

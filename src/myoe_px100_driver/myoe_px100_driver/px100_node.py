@@ -23,6 +23,7 @@ from std_msgs.msg import Bool
 from myoe_agent.hardware.backend import SerialFault
 from myoe_agent.hardware.hardware_node import HardwareNode
 from myoe_agent.nodes import params, qos
+from myoe_agent.nodes.spin import spin
 from myoe_px100_driver.emulator import DynamixelBusEmulator
 from myoe_px100_driver.pick_task import BlockPickingTask
 from myoe_px100_driver.px100_arm import Px100Arm
@@ -95,7 +96,7 @@ def main(args=None) -> int:
         node = Px100Node()
         executor = MultiThreadedExecutor(num_threads=3)
         executor.add_node(node)
-        executor.spin()
+        spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (SerialFault, ValueError) as err:  # the start-up checks: missing servos, bad parameters

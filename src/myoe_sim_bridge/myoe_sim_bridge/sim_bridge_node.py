@@ -25,13 +25,14 @@ import rclpy
 from myoe_msgs.msg import Action, Observation
 from myoe_msgs.srv import GetSpec, Reset, Stats
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, JointState
 
 from myoe_agent import conversions
 from myoe_agent.nodes import params, qos
+from myoe_agent.nodes.spin import spin
 from myoe_sim_bridge.envs.registry import ROBOT_OPTIONS, make_env
 
 
@@ -189,7 +190,9 @@ def main(args: list[str] | None = None) -> int:
     node = None
     try:
         node = SimBridgeNode()
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as err:  # bad parameters: unknown robot, task, camera, option

@@ -29,6 +29,7 @@ from myoe_agent.core.episode import EpisodeError
 from myoe_agent.core.episode_buffer import EpisodeBuffer
 from myoe_agent.core.spec import RobotSpec
 from myoe_agent.nodes import params, qos
+from myoe_agent.nodes.spin import spin
 
 MODES = ("train", "eval")
 STOP_WAIT_S = 10.0  # after max_episodes: how long the last inserts may take to be answered
@@ -298,7 +299,7 @@ def main(args=None) -> None:
         # spin took the actor from ~200 to ~10 steps/s; weights decode in a thread of their own
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin_until_future_complete(node.finished)
+        spin(executor, node.finished)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

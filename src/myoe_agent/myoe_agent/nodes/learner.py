@@ -28,6 +28,7 @@ from myoe_agent.core.checkpoint_dir import CheckpointDir
 from myoe_agent.core.metrics_log import MetricsLog, RateMeter, format_duration
 from myoe_agent.core.spec import RobotSpec
 from myoe_agent.nodes import params, qos
+from myoe_agent.nodes.spin import spin
 
 
 class LearnerNode(Node):
@@ -236,7 +237,7 @@ def main(args=None) -> None:
         # MultiThreadedExecutor busy-spins on pending tasks and took the GIL from training)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin_until_future_complete(node.finished)
+        spin(executor, node.finished)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

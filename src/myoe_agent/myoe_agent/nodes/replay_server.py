@@ -31,6 +31,7 @@ from myoe_agent.core.labels import LabelConfig
 from myoe_agent.core.replay import Chunk, ReplayConfig, ReplayError, ReplayService
 from myoe_agent.core.spec import RobotSpec
 from myoe_agent.nodes import params
+from myoe_agent.nodes.spin import spin
 
 
 class ReplayServerNode(Node):
@@ -157,7 +158,7 @@ def main(args=None) -> None:
         node = ReplayServerNode()
         executor = MultiThreadedExecutor(num_threads=4)
         executor.add_node(node)
-        executor.spin_until_future_complete(node.finished)
+        spin(executor, node.finished)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
