@@ -94,7 +94,7 @@ fi
 # linked, so editing or adding modules needs no rebuild.
 build_key="$( {
   "$venv/bin/python" -VV
-  cat scripts/cmake/fix_wheel_include_dirs.cmake
+  cat src/myoe_msgs/cmake/fix_wheel_include_dirs.cmake
   find src -type f \( -name package.xml -o -name setup.py -o -name setup.cfg -o -name CMakeLists.txt \
        -o -name '*.msg' -o -name '*.srv' -o -path '*/resource/*' -o -path '*/config/*' \) -print0 |
     sort -z | xargs -0 sha256sum
@@ -116,7 +116,6 @@ rm -f install/.myoe-build
 if ! colcon --log-base log build --base-paths src --symlink-install \
       --event-handlers console_cohesion- status- summary+ \
       --cmake-args -DBUILD_TESTING=OFF "-DPython3_EXECUTABLE=$venv/bin/python" \
-      "-DCMAKE_PROJECT_INCLUDE=$root/scripts/cmake/fix_wheel_include_dirs.cmake" \
       >log/colcon-build.out 2>&1 </dev/null; then
   tail -n 15 log/colcon-build.out >&2 || true
   failed="$(grep -o -E 'Failed +<<< [a-z0-9_]+' log/colcon-build.out | awk '{print $3}' | head -n1)"

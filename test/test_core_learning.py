@@ -2,8 +2,8 @@
 demos): the `tiny` preset of MYOE must reach 0.8 success over the last 20 evaluation episodes in
 under 3 minutes of CPU; Drm-BC, MBC and the model-free PPO-BC and LAIfO run through the same
 harness (numbers printed, no bar). To keep CI short the baselines get MYOE_BASELINE_BUDGET_S
-seconds (default 40: they must run and evaluate); their learning numbers come from
-MYOE_BASELINE_BUDGET_S=165, the budget MYOE has.
+seconds (default 40: they must run and evaluate) and CI runs Drm-BC and MBC (MYOE_BASELINES
+names others); their learning numbers come from MYOE_BASELINE_BUDGET_S=165, MYOE's budget.
 
 Run with `-s` to see the progress lines and the numbers: ./myoe test test/test_core_learning.py
 -m slow -s
@@ -22,6 +22,9 @@ from myoe_agent.core.train_loop import train_online
 PRESET = "tiny"
 BUDGET_S = 165.0  # training and the 20 final evaluation episodes, inside the 3-minute limit
 BASELINE_BUDGET_S = float(os.environ.get("MYOE_BASELINE_BUDGET_S", "40"))
+# CI runs the two model-based ones; MYOE_BASELINES=dreamer_bc,mbc,ppo_bc,laifo adds the
+# model-free ones (each has its own unit tests in test_core_ppo_bc.py / test_core_laifo.py)
+BASELINES = os.environ.get("MYOE_BASELINES", "dreamer_bc,mbc").split(",")
 UPDATES_PER_ENV_STEP = 0.5  # the loop's train ratio: one update every two environment steps
 
 
@@ -56,7 +59,7 @@ def test_myoe_learns_the_point_mass_in_under_3_minutes():
 
 @pytest.mark.slow
 @pytest.mark.timeout(400)
-@pytest.mark.parametrize("baseline", ["dreamer_bc", "mbc", "ppo_bc", "laifo"])
+@pytest.mark.parametrize("baseline", BASELINES)
 def test_baselines_run_through_the_same_harness(baseline):
     result, seconds = learn(baseline, budget_s=BASELINE_BUDGET_S)
     assert seconds < BASELINE_BUDGET_S + 15.0 and len(result.eval_success) >= 20

@@ -1,6 +1,9 @@
 cmake_minimum_required(VERSION 3.8)
 project(myoe_msgs)
 
+# the ros-jazzy-* wheels export include paths of the machine that built them; a no-op elsewhere
+include("${CMAKE_CURRENT_SOURCE_DIR}/cmake/fix_wheel_include_dirs.cmake")
+
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(builtin_interfaces REQUIRED)

@@ -4,7 +4,7 @@ run_dir: runs/bringup-button-press-v3   # learner/ (checkpoints, metrics), repla
 num_actors: 1                           # each actor gets its own sim bridge in /a<i>
 agent:                                  # shared by every actor and the learner
   preset: cpu                           # tiny | cpu | pixels_cpu | paper_12m
-  agent: myoe                           # myoe | dreamer_bc | mbc | mbc_rnn | mbc_vae
+  agent: myoe                           # myoe | dreamer_bc | mbc | mbc_rnn | mbc_vae | ppo_bc | laifo
   device: cpu                           # cuda with a GPU
 robot:
   package: myoe_sim_bridge

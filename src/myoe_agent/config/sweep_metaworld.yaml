@@ -11,7 +11,7 @@
 # demos succeed, noisy ones included (15 of 15 over 3 seeds at 150 steps). Tasks BC already
 # solves (drawer-open, window-close, ...) would make a table that says nothing about MYOE.
 name: metaworld
-agents: [myoe, dreamer_bc, mbc, ppo_bc]   # ppo_bc arrives with issue 7's baselines
+agents: [myoe, dreamer_bc, mbc, ppo_bc]   # laifo, mbc_rnn, mbc_vae: --agents
 seeds: [0, 1]
 protocol:
   robot: metaworld

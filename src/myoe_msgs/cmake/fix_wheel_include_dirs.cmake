@@ -1,5 +1,5 @@
-# Passed to CMake with -DCMAKE_PROJECT_INCLUDE when myoe_msgs builds against the ros-jazzy-*
-# PyPI wheels. Their exported *__rosidl_generator_py targets name the Python and NumPy include
+# Included by myoe_msgs' CMakeLists.txt, so a plain `colcon build --base-paths src` works against
+# the ros-jazzy-* PyPI wheels as well as a stock Jazzy install. Their exported *__rosidl_generator_py targets name the Python and NumPy include
 # directories of the machine that built the wheels, so CMake stops with "Imported target ...
 # includes non-existent path". At the end of the project's configure step this rewrites those
 # paths to the include directories of the interpreter doing this build. A stock Jazzy install
