@@ -109,6 +109,8 @@ if [ -f install/.myoe-build ] && [ "$(cat install/.myoe-build)" = "$build_key" ]
   exit 0  # built by the run we waited for
 fi
 say "building the workspace with colcon (myoe_msgs takes about 40 s)"
+# (-UCMAKE_PROJECT_INCLUDE clears what older versions of this script put in build/'s CMake
+# cache: the wheel fix now lives in src/myoe_msgs/cmake/ and is included by the package)
 export PATH="$venv/bin:$PATH" VIRTUAL_ENV="$venv"
 export AMENT_PREFIX_PATH="$venv" CMAKE_PREFIX_PATH="$venv"
 unset PYTHONPATH COLCON_PREFIX_PATH
@@ -116,6 +118,7 @@ rm -f install/.myoe-build
 if ! colcon --log-base log build --base-paths src --symlink-install \
       --event-handlers console_cohesion- status- summary+ \
       --cmake-args -DBUILD_TESTING=OFF "-DPython3_EXECUTABLE=$venv/bin/python" \
+      -UCMAKE_PROJECT_INCLUDE \
       >log/colcon-build.out 2>&1 </dev/null; then
   tail -n 15 log/colcon-build.out >&2 || true
   failed="$(grep -o -E 'Failed +<<< [a-z0-9_]+' log/colcon-build.out | awk '{print $3}' | head -n1)"
