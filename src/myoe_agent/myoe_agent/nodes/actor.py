@@ -279,7 +279,6 @@ class ActorNode(Node):
         response.keys, response.values = list(stats), [float(v) for v in stats.values()]
         return response
 
-
     def destroy_node(self) -> None:
         with self._weights_ready:
             self._closing = True
