@@ -151,7 +151,7 @@ def run(p: Protocol) -> tuple[Path, dict]:
     node.create_subscription(EpisodeResult, "/a0/episode_result", progress.on_result, qos.STEPS)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    _interrupt_on_signals()
+    previous = _interrupt_on_signals()
     graph.start()
     dead, interrupted = None, False
     try:
@@ -164,24 +164,29 @@ def run(p: Protocol) -> tuple[Path, dict]:
         interrupted = True
         print("[eval] interrupted; stopping the graph (each node saves its state)", flush=True)
     codes = graph.stop()
+    for signum, handler in previous.items():
+        signal.signal(signum, handler)
     node.destroy_node()
     rclpy.try_shutdown(context=context)
     summary = write_results(p, run_dir, progress, dead, codes, interrupted)
     return run_dir, summary
 
 
-def _interrupt_on_signals() -> None:
+def _interrupt_on_signals() -> dict:
     """Ctrl-C and SIGTERM end the run the same way (nodes stop and save, results are written),
     also when started in the background, where SIGINT arrives ignored (and the nodes would
-    inherit that)."""
+    inherit that). Returns the handlers it replaced."""
     if threading.current_thread() is not threading.main_thread():
-        return
+        return {}
 
     def interrupt(_signum, _frame):
         raise KeyboardInterrupt
 
-    signal.signal(signal.SIGINT, interrupt)
-    signal.signal(signal.SIGTERM, interrupt)
+    previous = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        previous[signum] = signal.getsignal(signum)
+        signal.signal(signum, interrupt)
+    return previous
 
 
 def write_results(p: Protocol, run_dir: Path, progress: Progress, dead, codes,
