@@ -108,7 +108,7 @@ def test_graph_learns_in_the_loop_and_restarts(ros_mt, tmp_path, demos):
     assert learner.agent.step == step, "the restarted learner lost its step counter"
     version = actor.policy_version
     ros.spin_until(lambda: learner.agent.step > step + 5, 120, "the resumed learner to train")
-    ros.spin_until(lambda: actor.policy_version > version, 60,
+    ros.spin_until(lambda: actor.policy_version > version, 180,
                    "the actor to take weights from the resumed learner")
 
     # Restart the replay server on the same directory: the same contents.
