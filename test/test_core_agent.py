@@ -9,7 +9,7 @@ from myoe_agent.core.checkpoint import CheckpointError
 from myoe_agent.core.config import AGENTS, load_config
 from myoe_agent.core.point_mass import PointMassEnv
 from myoe_agent.core.spec import RobotSpec
-from myoe_agent.core.synthetic import random_batch
+from myoe_agent.core.synthetic import random_batch, random_observation
 
 SPEC = RobotSpec(robot="test", task="t", state_dim=5, action_dim=3,
                  action_low=(-2.0, 0.0, -1.0), action_high=(2.0, 1.0, 1.0), goal_dim=2)
@@ -20,14 +20,7 @@ def make_agent(agent="myoe", seed=0, spec=SPEC, **overrides) -> Agent:
 
 
 def observation(spec=SPEC, batch=2, seed=0, first=True):
-    rng = np.random.default_rng(seed)
-    obs = {k: rng.normal(size=(batch,) + s).astype(np.float32)
-           for k, s in spec.observation_shapes().items() if not k.startswith("image/")}
-    for key in spec.image_keys:
-        obs[key] = rng.integers(0, 256, (batch, spec.image_height, spec.image_width, 3),
-                                dtype=np.uint8)
-    obs["is_first"] = np.full(batch, first)
-    return obs
+    return random_observation(spec, batch, seed, first)
 
 
 @pytest.mark.parametrize("name", sorted(AGENTS))

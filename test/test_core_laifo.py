@@ -10,7 +10,7 @@ from myoe_agent.core.agent import Agent
 from myoe_agent.core.config import load_config
 from myoe_agent.core.laifo import Discriminator, LAIfOModel, discriminator_loss, imitation_reward
 from myoe_agent.core.spec import RobotSpec
-from myoe_agent.core.synthetic import random_batch
+from myoe_agent.core.synthetic import random_batch, random_observation
 
 SPEC = RobotSpec(robot="test", task="t", state_dim=4, action_dim=2,
                  action_low=(-1.0, -1.0), action_high=(1.0, 1.0), goal_dim=2)
@@ -21,11 +21,7 @@ def make_agent(seed=0, spec=SPEC, **overrides) -> Agent:
 
 
 def observation(batch=2, seed=0):
-    rng = np.random.default_rng(seed)
-    obs = {k: rng.normal(size=(batch,) + s).astype(np.float32)
-           for k, s in SPEC.observation_shapes().items()}
-    obs["is_first"] = np.ones(batch, bool)
-    return obs
+    return random_observation(SPEC, batch, seed)
 
 
 def toy_batch(seed: int, batch: int = 8, length: int = 16):

@@ -17,7 +17,7 @@ from myoe_agent.core.ppo_bc import (
     valid_transitions,
 )
 from myoe_agent.core.spec import RobotSpec
-from myoe_agent.core.synthetic import random_batch
+from myoe_agent.core.synthetic import random_batch, random_observation
 
 SPEC = RobotSpec(robot="test", task="t", state_dim=5, action_dim=3,
                  action_low=(-2.0, 0.0, -1.0), action_high=(2.0, 1.0, 1.0), goal_dim=2)
@@ -28,11 +28,7 @@ def make_agent(seed=0, spec=SPEC, **overrides) -> Agent:
 
 
 def observation(batch=2, seed=0):
-    rng = np.random.default_rng(seed)
-    obs = {k: rng.normal(size=(batch,) + s).astype(np.float32)
-           for k, s in SPEC.observation_shapes().items()}
-    obs["is_first"] = np.ones(batch, bool)
-    return obs
+    return random_observation(SPEC, batch, seed)
 
 
 def test_losses_have_shapes_and_gradients():

@@ -36,3 +36,16 @@ def random_batch(spec: RobotSpec, batch: int, length: int, seed: int = 0,
     out["has_succeeded"] = np.logical_or.accumulate(out["success"], 1)
     out["rho"] = rng.uniform(-1, 1, (batch, length)).astype(np.float32)
     return out
+
+
+def random_observation(spec: RobotSpec, batch: int = 2, seed: int = 0,
+                       first: bool = True) -> dict[str, np.ndarray]:
+    """A batch of random observations for Agent.act (images as uint8, is_first set)."""
+    rng = np.random.default_rng(seed)
+    obs = {k: rng.normal(size=(batch,) + s).astype(np.float32)
+           for k, s in spec.observation_shapes().items() if not k.startswith("image/")}
+    for key in spec.image_keys:
+        obs[key] = rng.integers(0, 256, (batch, spec.image_height, spec.image_width, 3),
+                                dtype=np.uint8)
+    obs["is_first"] = np.full(batch, first)
+    return obs
