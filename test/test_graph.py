@@ -6,6 +6,8 @@ contents."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -114,6 +116,7 @@ def test_graph_learns_in_the_loop_and_restarts(ros_mt, tmp_path, demos):
     # Restart the replay server on the same directory: the same contents.
     ros.executor.remove_node(replay)
     ros.nodes.remove(replay)
+    time.sleep(0.5)  # a sample handler still running in a worker answers before the node goes
     replay.destroy_node()
     replay = make_replay(ros, tmp_path / "replay", demos)
     ros.spin_until(lambda: replay.service is not None, 60, "the new replay server")
