@@ -4,7 +4,7 @@
 #   ./myoe run myoe_agent report runs/sweeps/metaworld --bc-floor docs/bc_floor.csv \
 #       --out docs/results
 # Tasks chosen from the BC-floor measurement (docs/bc_floor.md: plain BC from the same five
-# demos, 3 seeds x 50 episodes): six where BC alone stays under 0.7 with perfect demos, and the
+# demos, 3 seeds x 50 episodes): five where BC alone stays under 0.7 with perfect demos, and the
 # paper's imperfect-demo setting (Gaussian noise on the expert's actions) on two: window-open,
 # which BC solves with perfect demos (0.99) but not with noise std 0.6 (0.69 ± 0.24), and
 # handle-pull, whose floor halves with noise std 0.3 (0.47 -> 0.22). On every chosen row the
@@ -26,11 +26,10 @@ protocol:
                         # steps; 80 eval episodes is all a 12000-step run has)
   demos: 5
 tasks:                  # BC floor (mean ± std over 3 seeds), see docs/bc_floor.md
-  - handle-pull-v3          # 0.47 ± 0.07
   - coffee-push-v3          # 0.48 ± 0.11
   - peg-unplug-side-v3      # 0.43 ± 0.15
   - reach-wall-v3           # 0.24 ± 0.04
-  - handle-pull-side-v3     # 0.68 ± 0.21
   - coffee-pull-v3          # 0.33 ± 0.15
   - {task: window-open-v3, demo_noise: 0.6}   # 0.69 ± 0.24 (0.99 with perfect demos)
   - {task: handle-pull-v3, demo_noise: 0.3}   # 0.22 ± 0.04 (0.47 with perfect demos)
+  - handle-pull-v3          # 0.47 ± 0.07 (last: the clean twin of the row above)
