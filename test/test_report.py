@@ -60,8 +60,8 @@ def test_table_numbers_bold_cell_and_left_out_runs(sweep):
     assert "**0.75 ± 0.25**" in lines["drawer-close-v3"]
     assert "| 0.50 ± 0.00 |" in lines["drawer-close-v3"]
     reach = lines["reach-v3+noise0.3"]
-    assert "| 0.25 ± 0.00 (1) |" in reach and "**0.50 ± 0.00 (1)**" in reach
-    assert "## robosuite" in text and "**1.00 ± 0.00**" in text
+    assert "| 0.25 (1) |" in reach and "**0.50 (1)**" in reach  # one seed: no spread shown
+    assert "## robosuite" in text and "**1.00**" in text
     assert "Left out" in text and "seed1" in text.split("Left out")[1]
 
 

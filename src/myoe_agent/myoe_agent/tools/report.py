@@ -136,8 +136,8 @@ def markdown_table(tasks: dict[str, dict[str, list[RunSummary]]], agents: list[s
             if np.isnan(mean):
                 cells.append("–")
                 continue
-            text = f"{mean:.2f} ± {std:.2f}"
             seeds = len(tasks[label][agent])
+            text = f"{mean:.2f} ± {std:.2f}" if seeds > 1 else f"{mean:.2f}"  # 1 seed: no spread
             text += f" ({seeds})" if seeds != max_seeds(tasks) else ""
             cells.append(f"**{text}**" if np.isclose(mean, best) else text)
         lines.append("| " + " | ".join(cells) + " |")
@@ -159,8 +159,9 @@ def tables(runs: list[RunSummary], floor: dict[str, str], first_agents: list[str
         had = str(got[0]) if len(got) == 1 else f"{got[0]}-{got[-1]}"
         parts.append(f"## {benchmark}\n\nSuccess rate over the last {'/'.join(map(str, n))} "
                      f"eval episodes (runs had {had}), mean ± std over "
-                     f"{max_seeds(tasks)} seeds (a number in brackets: fewer seeds); best mean "
-                     "in bold.\n\n" + markdown_table(tasks, agents, floor))
+                     f"{max_seeds(tasks)} seeds (a number in brackets: fewer seeds; no "
+                     "± for one seed); best mean in bold.\n\n" +
+                     markdown_table(tasks, agents, floor))
     left_out = [r for r in runs if not r.complete]
     if left_out:
         parts.append("Left out (interrupted or a node died): " +
