@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 import pytest
+import rclpy
 from rclpy.parameter import Parameter
 
 from myoe_agent.core import labels
@@ -47,9 +48,10 @@ def make_replay(ros, directory, demos):
         max_sample_wait_s=0.05)))
 
 
-def make_learner(ros, run_dir, max_updates=0):
+def make_learner(ros, run_dir, max_updates=0, publish_every=5):
     return ros.add(LearnerNode(context=ros.context, parameter_overrides=overrides(
-        preset="tiny", config_overrides=AGENT_CONFIG, run_dir=str(run_dir), publish_every=5,
+        preset="tiny", config_overrides=AGENT_CONFIG, run_dir=str(run_dir),
+        publish_every=publish_every,
         log_every_s=2.0,
         checkpoint_every_s=3600.0, max_updates=max_updates, tensorboard=False)))
 
@@ -123,3 +125,22 @@ def test_graph_learns_in_the_loop_and_restarts(ros_mt, tmp_path, demos):
     after = replay.service.stats()
     assert after["episodes"] >= before["episodes"]
     assert after["expert_episodes"] == before["expert_episodes"] == 5
+
+
+def test_a_shutdown_under_the_training_thread_still_checkpoints(ros, tmp_path, demos):
+    """Ctrl-C: rclpy's signal handler shuts the context down while the learner's training
+    thread is still publishing weights and sampling. That is a shutdown, not a failure: the
+    thread ends, the node is not failed, and its last update is checkpointed. (Before, the
+    next publish raised, the learner logged "training stopped" and the final checkpoint was
+    lost; it happened in 2 of 56 sweep runs.)"""
+    make_bridge(ros)
+    make_replay(ros, tmp_path / "replay", demos)
+    learner = make_learner(ros, tmp_path / "learner", publish_every=1)
+    ros.spin_until(lambda: learner.agent is not None and learner.agent.step >= 3, 120,
+                   "three learner updates")
+    rclpy.shutdown(context=ros.context)  # what the SIGINT handler does
+    learner._thread.join(timeout=60)
+    assert not learner._thread.is_alive(), "the training thread did not end"
+    assert learner.failed is None, learner.failed
+    latest = learner.checkpoints.latest()
+    assert latest is not None and latest.name == f"ckpt-{learner.agent.step:09d}"

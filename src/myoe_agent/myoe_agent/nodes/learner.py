@@ -143,8 +143,14 @@ class LearnerNode(Node):
                     self.log_progress(metrics, rate.update(self.agent.step, now))
                     last_log = now
         except Exception as err:  # noqa: BLE001 - a dead training thread must be loud
-            self.fail(f"training stopped: {type(err).__name__}: {err}")
-            raise
+            if rclpy.ok(context=self.context):
+                self.fail(f"training stopped: {type(err).__name__}: {err}")
+                raise
+            # Ctrl-C: rclpy's signal handler shuts the context down before the node is told to
+            # stop, and the next publish or service call of this thread raises. A shutdown,
+            # not a failure: fall through to the final checkpoint.
+            self.get_logger().info(f"training ended by the shutdown at update "
+                                   f"{self.agent.step} ({type(err).__name__})")
         finally:
             if self.failed is None:
                 self.save_checkpoint()
@@ -242,8 +248,8 @@ def main(args=None) -> None:
         pass
     finally:
         if node is not None:
-            code = 1 if node.failed else 0
             node.destroy_node()  # stops training and checkpoints first
+            code = 1 if node.failed else 0  # after the training thread has ended
         rclpy.try_shutdown()
     raise SystemExit(code)
 
