@@ -18,7 +18,7 @@ protocol:
   preset: cpu
   device: cpu
   env_steps: 12000      # training env steps per run (80 episodes); the paper: 1e6
-  minutes: 10.0         # a cap only: myoe needs ~5 min for 12000 steps on 2 cores, mbc ~2.5
+  minutes: 10.0         # a cap only: a run took 40-175 s here (56 runs in 1 h 12 min, 2 cores)
   episode_steps: 150
   eval_interval: 5      # an eval round of 5 deterministic episodes after every 5 train ones
   eval_episodes: 5
