@@ -28,8 +28,6 @@ BASELINES = os.environ.get("MYOE_BASELINES", "dreamer_bc,mbc").split(",")
 UPDATES_PER_ENV_STEP = 0.5  # the loop's train ratio: one update every two environment steps
 
 
-
-
 def learn(agent_name: str, seed: int = 0, budget_s: float = BUDGET_S, **overrides):
     env = PointMassEnv(seed=seed + 1)
     runtime = load_config(PRESET, agent_name).runtime

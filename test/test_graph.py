@@ -51,9 +51,8 @@ def make_replay(ros, directory, demos):
 def make_learner(ros, run_dir, max_updates=0, publish_every=5):
     return ros.add(LearnerNode(context=ros.context, parameter_overrides=overrides(
         preset="tiny", config_overrides=AGENT_CONFIG, run_dir=str(run_dir),
-        publish_every=publish_every,
-        log_every_s=2.0,
-        checkpoint_every_s=3600.0, max_updates=max_updates, tensorboard=False)))
+        publish_every=publish_every, log_every_s=2.0, checkpoint_every_s=3600.0,
+        max_updates=max_updates, tensorboard=False)))
 
 
 def actor_counts(actor):

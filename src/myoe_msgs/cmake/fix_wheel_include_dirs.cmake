@@ -1,9 +1,10 @@
 # Included by myoe_msgs' CMakeLists.txt, so a plain `colcon build --base-paths src` works against
-# the ros-jazzy-* PyPI wheels as well as a stock Jazzy install. Their exported *__rosidl_generator_py targets name the Python and NumPy include
-# directories of the machine that built the wheels, so CMake stops with "Imported target ...
-# includes non-existent path". At the end of the project's configure step this rewrites those
-# paths to the include directories of the interpreter doing this build. A stock Jazzy install
-# has correct paths and is left untouched (only non-existent directories are replaced).
+# the ros-jazzy-* PyPI wheels as well as a stock Jazzy install. The wheels' exported
+# *__rosidl_generator_py targets name the Python and NumPy include directories of the machine
+# that built them, so CMake stops with "Imported target ... includes non-existent path". At the
+# end of the project's configure step this rewrites those paths to the include directories of
+# the interpreter doing this build. A stock Jazzy install has correct paths and is left
+# untouched (only non-existent directories are replaced).
 
 find_package(Python3 REQUIRED COMPONENTS Interpreter Development NumPy)
 
