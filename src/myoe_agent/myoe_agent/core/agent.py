@@ -24,6 +24,7 @@ from myoe_agent.core.episode import LABEL_KEYS
 from myoe_agent.core.laifo import LAIfOModel
 from myoe_agent.core.myoe_model import MYOEModel
 from myoe_agent.core.ppo_bc import PPOBCModel
+from myoe_agent.core.precision import resolve_autocast
 from myoe_agent.core.spec import RobotSpec
 
 log = logging.getLogger(__name__)
@@ -49,6 +50,9 @@ class Agent:
         self.device = torch.device(device)
         if self.device.type == "cuda" and not torch.cuda.is_available():
             raise ValueError("device 'cuda' was asked for but torch sees no CUDA device")
+        # runtime.autocast resolved once for this device: "bf16" or "none", and why
+        self.autocast, self.autocast_reason = resolve_autocast(config.runtime.autocast,
+                                                               self.device)
         low, high = np.asarray(spec.action_low, np.float32), np.asarray(spec.action_high,
                                                                         np.float32)
         if not (high > low).all():
@@ -252,7 +256,7 @@ class Agent:
         return out
 
     def _autocast(self, enabled: bool):
-        if not enabled or self.config.runtime.autocast != "bf16":
+        if not enabled or self.autocast != "bf16":
             return contextlib.nullcontext()
         return torch.autocast(self.device.type, dtype=torch.bfloat16)
 

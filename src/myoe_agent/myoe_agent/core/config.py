@@ -200,7 +200,11 @@ class RuntimeConfig:
     # "separate": one update on the main batch, then one on the positive batch (reference);
     # "joint": one update on both batches stacked (half the optimiser steps, ~1.8x faster)
     positive_update: str = "separate"
-    autocast: str = "bf16"  # "bf16" or "none"
+    # "auto": bf16 where the device runs it natively (a CPU with AMX or AVX512-BF16, a GPU
+    # with bf16), else fp32: on a CPU without them torch emulates bf16 and the cpu preset's
+    # update is several times slower (core.precision); "bf16" or "none" (fp32) as set.
+    # The config hash sees "auto", not what it resolves to on this machine.
+    autocast: str = "auto"
     act_autocast: bool = False  # acting is faster in fp32 at batch 1
     channels_last: bool = True
 
@@ -425,7 +429,7 @@ def _validate(c: AgentConfig) -> None:
         raise ValueError(f"ppo.clip must lie in (0, 1) and ppo.snapshot_every be positive, got "
                          f"{c.ppo.clip} and {c.ppo.snapshot_every}")
     _check_choice("optim.clip", c.optim.clip, ("agc", "norm", "none"))
-    _check_choice("runtime.autocast", c.runtime.autocast, ("bf16", "none"))
+    _check_choice("runtime.autocast", c.runtime.autocast, ("auto", "bf16", "none"))
     _check_choice("runtime.positive_update", c.runtime.positive_update, ("separate", "joint"))
     positive = {"ssm.deter": c.ssm.deter, "ssm.hidden": c.ssm.hidden, "ssm.stoch": c.ssm.stoch,
                 "ssm.classes": c.ssm.classes, "ssm.mixture": c.ssm.mixture,

@@ -104,6 +104,7 @@ class LearnerNode(Node):
             self.get_logger().info(f"resumed from {latest} at update {self.agent.step}")
         counts = self.agent.parameter_counts()
         self.get_logger().info("parameters: " + ", ".join(f"{k} {v:,}" for k, v in counts.items()))
+        self.get_logger().info(f"precision: {self.agent.autocast_reason}")
         self.metrics = MetricsLog(self.run_dir, tensorboard=self.tensorboard)
         self.publish_weights()
         self._thread = threading.Thread(target=self.train_loop, name="train", daemon=True)

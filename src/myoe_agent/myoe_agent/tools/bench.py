@@ -67,12 +67,14 @@ class Report:
 def header(report: Report, args: argparse.Namespace) -> None:
     import torch
 
+    from myoe_agent.core.precision import cpu_description
     from myoe_agent.tools.evaluate import git_commit
 
     gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "no GPU"
     report.say(f"bench: {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} CPUs "
                f"({platform.processor() or platform.machine()}), {gpu}, torch "
                f"{torch.__version__}, git {git_commit()}")
+    report.say(f"cpu: {cpu_description()}")
     report.say(f"settings: --seconds {args.seconds:g} --updates {args.updates} "
                f"--heavy-updates {args.heavy_updates} --calls {args.calls} --threads "
                f"{args.threads} --replay-steps {args.replay_steps}; {args.task}, episodes of "
@@ -148,6 +150,8 @@ def agent_row(preset: str, args: argparse.Namespace, device: str = "cpu",
 def learner(report: Report, args: argparse.Namespace) -> None:
     import torch
 
+    from myoe_agent.tools.bench_agent import precision
+
     report.section(f"3. learner updates/s per preset (myoe, batch 16 x 64, {args.threads} torch "
                    "thread(s); median and best of the timed updates; CUDA where a GPU is lent)")
     cuda = torch.cuda.is_available()
@@ -157,7 +161,8 @@ def learner(report: Report, args: argparse.Namespace) -> None:
             report.say(f"{preset:<10} cpu   failed or ran past {args.preset_timeout:g} s")
             continue
         report.say(f"{preset:<10} cpu   {cpu['updates_per_s']:7.2f} updates/s (best "
-                   f"{cpu['best_updates_per_s']:6.2f})   params {cpu['params']['total']:>11,}"
+                   f"{cpu['best_updates_per_s']:6.2f}, {precision(cpu)})   params "
+                   f"{cpu['params']['total']:>11,}"
                    f"   peak {cpu['peak_mib']:6.0f} MiB RSS")
         if not cuda:
             report.say(f"{preset:<10} cuda  no GPU")
@@ -166,7 +171,8 @@ def learner(report: Report, args: argparse.Namespace) -> None:
         if gpu is None:
             report.say(f"{preset:<10} cuda  failed or ran past {args.preset_timeout:g} s")
             continue
-        report.say(f"{preset:<10} cuda  {gpu['updates_per_s']:7.2f} updates/s   "
+        report.say(f"{preset:<10} cuda  {gpu['updates_per_s']:7.2f} updates/s "
+                   f"({precision(gpu)})   "
                    f"{gpu['updates_per_s'] / cpu['updates_per_s']:5.1f}x cpu   peak "
                    f"{gpu['peak_mib']:6.0f} MiB allocated")
         report.flush()

@@ -78,7 +78,8 @@ def run_one(args: argparse.Namespace) -> dict:
             "best_updates_per_s": 1.0 / min(times),
             "act_ms": 1e3 * statistics.median(act_times), "params": agent.parameter_counts(),
             "peak_mib": peak, "memory": "cuda max allocated" if args.device == "cuda"
-            else "process peak RSS", "device": args.device, "threads": args.threads}
+            else "process peak RSS", "device": args.device, "threads": args.threads,
+            "autocast": agent.autocast, "autocast_reason": agent.autocast_reason}
 
 
 def _parse_set(items: list[str]):
@@ -92,10 +93,17 @@ def _parse_set(items: list[str]):
             yield key, value
 
 
+def precision(result: dict) -> str:
+    """What the row trained in: "bf16" or "fp32", and "auto" where auto chose it."""
+    chosen = "bf16" if result.get("autocast") == "bf16" else "fp32"
+    return chosen + (" auto" if result.get("autocast_reason", "").startswith("auto") else "")
+
+
 def report(result: dict) -> str:
     total = result["params"]["total"]
     line = (f"{result['preset']:<10} {result['agent']:<10} {result['batch']}x{result['length']}"
-            f"  {result['updates_per_s']:6.2f} updates/s (best {result['best_updates_per_s']:.2f})"
+            f"  {result['updates_per_s']:6.2f} updates/s (best {result['best_updates_per_s']:.2f},"
+            f" {precision(result)})"
             f"  act {result['act_ms']:6.2f} ms  params {total:>11,}  peak "
             f"{result['peak_mib']:7.0f} MiB")
     if result["preset"] == "paper_12m":
@@ -123,6 +131,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.preset:  # child process: one preset
         print("RESULT " + json.dumps(run_one(args)), flush=True)
         return
+    if not args.json:
+        from myoe_agent.core.precision import cpu_description
+        print(f"cpu: {cpu_description()}", flush=True)
     for preset in args.presets:
         cmd = [sys.executable, "-m", "myoe_agent.tools.bench_agent", "--preset", preset]
         for key in ("agent", "updates", "warmup", "acts", "batch", "length", "device",
