@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from myoe_agent.tools.child_process import die_with_parent
 from myoe_agent.tools.expert_demos import prepare_demos
 
 pytestmark = pytest.mark.slow
@@ -37,7 +38,8 @@ def write_config(tmp_path: Path, demos: Path) -> Path:
 def start(config: Path, logs: Path) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "myoe_agent.tools.bringup", "--config",
                              str(config), "--log-dir", str(logs)], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True,
+                            preexec_fn=die_with_parent())  # a killed test session kills it
 
 
 def wait_for(predicate, timeout: float, what: str, process: subprocess.Popen) -> None:

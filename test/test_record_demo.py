@@ -19,6 +19,7 @@ from myoe_agent import conversions
 from myoe_agent.bags import converter, synthetic
 from myoe_agent.bags.metadata import KEY_EPISODES, custom_json, read_metadata
 from myoe_agent.nodes.record_demo import RecordDemoNode
+from myoe_agent.tools.child_process import die_with_parent
 
 SPEC = synthetic.small_spec()
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -115,7 +116,8 @@ def test_a_killed_recorder_leaves_its_completed_episodes_readable(ros, tmp_path)
     proc = subprocess.Popen(
         [sys.executable, "-m", "myoe_agent.tools.ros2_run", "myoe_agent", "record_demo",
          "--ros-args", "-p", f"output:={bag}", "-p", "close_delay_s:=0.1"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=dict(os.environ))
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=dict(os.environ),
+        preexec_fn=die_with_parent())
     try:
         robot.wait_for(timeout=30)
         streams = [synthetic.episode_stream(SPEC, e, 10, seed=e) for e in range(3)]

@@ -6,7 +6,9 @@
 
 Starts the replay server, the learner, and per actor a robot node and an actor node, each as
 its own process. Ctrl-C (or SIGTERM) is forwarded as SIGINT to every node so each saves its
-state; bringup exits non-zero if any node dies.
+state; bringup exits non-zero if any node dies. The nodes die with bringup (also when it is
+killed), and bringup refuses to start (exit 2, naming them) when its ROS domain already has
+nodes it did not start, unless --allow-other-nodes.
 """
 
 from __future__ import annotations
@@ -56,12 +58,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a key of the YAML, e.g. agent.preset=tiny")
     parser.add_argument("--log-dir", help="write each node's output to a file here")
+    parser.add_argument("--allow-other-nodes", action="store_true",
+                        help="start even if the ROS domain has nodes this bringup did not start "
+                        "(by default it refuses and names them)")
     args = parser.parse_args(argv)
     try:
         config = yaml.safe_load(resolve_config(args.config).read_text())
         for assignment in args.set:
             apply_set(config, assignment)
-        graph = launch.Graph(config, Path(args.log_dir) if args.log_dir else None)
+        graph = launch.Graph(config, Path(args.log_dir) if args.log_dir else None,
+                             check_domain=not args.allow_other_nodes)
     except launch.GraphConfigError as err:
         print(f"bringup: {err}", file=sys.stderr)
         return 2
@@ -74,7 +80,12 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    graph.start()
+    try:
+        graph.start()
+    except launch.ForeignNodesError as err:
+        print(f"bringup: {err}", file=sys.stderr)
+        graph.stop()  # nothing runs yet: removes the parameter files
+        return 2
     dead = None
     while stopping["signal"] is None:
         dead = graph.poll_failure()

@@ -12,17 +12,32 @@ A graph description (the bringup YAML, see config/bringup_*.yaml):
 
 Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST. Stopping sends SIGINT to every
 node (so each saves its state), then escalates to SIGTERM and SIGKILL after grace periods.
+
+Every node dies with the launcher however the launcher ends, SIGKILL included: each is started
+with prctl(PR_SET_PDEATHSIG, SIGKILL) (tools/child_process.py), so a killed bringup, evaluate or
+test session leaves no node behind to talk to the next graph in its ROS domain. (The kernel ties
+a child to the *thread* that started it: start a graph from the main thread, or from a thread
+that outlives it.) Only `stop()` gives the nodes the chance to save.
+
+Before it starts anything, a graph looks for nodes already in its ROS domain (4 s of
+discovery, `foreign_nodes`) and refuses with their names (ForeignNodesError) if there are any it
+did not start, other than the rclpy nodes of the launching process itself (an evaluate
+listener, a test's watcher). `Graph(check_domain=False)` (bringup: --allow-other-nodes) skips
+the check, for nodes that belong with the graph.
 """
 
 from __future__ import annotations
 
 import copy
+import gc
 import os
 import signal
 import subprocess
 import sys
 import tempfile
 import time
+from collections import Counter
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,11 +45,28 @@ from typing import Any
 import yaml
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
+from myoe_agent.tools.child_process import die_with_parent
+
 SECTIONS = ("run_dir", "num_actors", "agent", "robot", "actor", "replay_server", "learner")
 
 
 class GraphConfigError(ValueError):
     """The bringup YAML is incomplete or inconsistent."""
+
+
+class ForeignNodesError(RuntimeError):
+    """The ROS domain already has nodes this graph did not start: they would hear it and talk
+    to it (an actor taking another robot's observations, leftovers of a killed run, ...)."""
+
+    def __init__(self, nodes: list[str], domain: str | None = None) -> None:
+        self.nodes = sorted(nodes)
+        self.domain = domain if domain is not None else os.environ.get("ROS_DOMAIN_ID", "")
+        where = f"ROS_DOMAIN_ID={self.domain}" if self.domain else "ROS_DOMAIN_ID 0 (unset)"
+        super().__init__(
+            f"not starting the graph: {where} already has {len(self.nodes)} node(s) it did not "
+            f"start: {', '.join(self.nodes)}. Stop their processes (leftovers of an earlier "
+            "run?), or start the graph in another ROS_DOMAIN_ID; if they belong with this "
+            "graph, skip this check (bringup --allow-other-nodes, Graph(check_domain=False)).")
 
 
 @dataclass
@@ -51,6 +83,7 @@ class Graph:
     config: dict[str, Any]
     log_dir: Path | None = None  # children log to files here; None: inherit the terminal
     nodes: list[NodeProcess] = field(default_factory=list)
+    check_domain: bool = True  # start() refuses if other nodes are in the ROS domain
 
     def __post_init__(self) -> None:
         self.config = normalise(self.config)
@@ -99,6 +132,13 @@ class Graph:
     # --- running -----------------------------------------------------------------------------
 
     def start(self) -> None:
+        """Start every node as its own process. Raises ForeignNodesError, before starting any,
+        if the ROS domain has nodes other than this process's own (unless check_domain is
+        off). Each node dies with the calling thread (see the module docstring)."""
+        if self.check_domain:
+            found = foreign_nodes(exclude=local_nodes())
+            if found:
+                raise ForeignNodesError(found)
         env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -107,9 +147,12 @@ class Graph:
             if self.log_dir is not None:
                 node.log_path = self.log_dir / f"{node.name.replace('/', '_')}.log"
                 out = open(node.log_path, "ab")
+            # A new session (a Ctrl-C at the terminal reaches the nodes only through stop()),
+            # and SIGKILL when the thread calling start() ends.
             node.process = subprocess.Popen(node.argv, env=env, stdout=out,
                                             stderr=subprocess.STDOUT if out else None,
-                                            start_new_session=True)
+                                            start_new_session=True,
+                                            preexec_fn=die_with_parent())
             if out is not None:
                 out.close()
 
@@ -144,6 +187,81 @@ class Graph:
                 time.sleep(0.1)
         self._tmp.cleanup()
         return {n.name: n.process.returncode for n in self.nodes if n.process}
+
+
+# Discovery on this host mostly takes well under a second, but when the first announcements
+# between two participants miss each other, the next periodic one (every 3 s in Fast DDS) is what
+# finds the node: measured 0.05 to 3.02 s over 25 checks, a third of them near 3 s.
+DISCOVERY_WAIT_S = 4.0
+
+
+def foreign_nodes(wait_s: float = DISCOVERY_WAIT_S, exclude: Iterable[str] = ()) -> list[str]:
+    """The fully qualified names of the nodes in this ROS domain (ROS_DOMAIN_ID of the
+    environment, discovery on this host, as the graph's nodes have it), as a temporary node of
+    a context of its own sees them after `wait_s` seconds of discovery; less that node and
+    `exclude` (each name listed hides one node of that name). rclpy may be initialised in other
+    contexts of this process; they are left alone."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    context = Context()
+    saved = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
+    if saved != "LOCALHOST":  # as start() gives the nodes; rcl reads it at init
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    try:
+        rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    finally:
+        if saved is None:
+            os.environ.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
+        elif saved != "LOCALHOST":
+            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = saved
+    try:
+        node = rclpy.create_node(f"myoe_domain_check_{os.getpid()}", context=context,
+                                 enable_rosout=False, start_parameter_services=False)
+        try:
+            me = node.get_fully_qualified_name()
+            end = time.monotonic() + wait_s
+            while True:  # the graph cache fills in the middleware's threads: nothing to spin
+                names = [_qualified(name, ns) for name, ns in node.get_node_names_and_namespaces()]
+                left = end - time.monotonic()
+                if left <= 0:
+                    break
+                time.sleep(min(0.25, left))
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    hidden = Counter(exclude)
+    hidden[me] += 1
+    found = []
+    for name in names:
+        if hidden[name] > 0:
+            hidden[name] -= 1
+        else:
+            found.append(name)
+    return sorted(found)
+
+
+def local_nodes() -> list[str]:
+    """The fully qualified names of the rclpy nodes alive in this process, in any context: they
+    run alongside the graph on purpose (evaluate's listener, a test's watcher). rclpy keeps no
+    list of its nodes, so this looks through the objects the garbage collector tracks."""
+    node_module = sys.modules.get("rclpy.node")
+    if node_module is None:
+        return []
+    names = []
+    for obj in gc.get_objects():
+        if issubclass(type(obj), node_module.Node):  # not isinstance: no proxy's __class__
+            try:
+                names.append(obj.get_fully_qualified_name())
+            except Exception:  # destroyed, or its context is shut down: not in the domain
+                continue
+    return names
+
+
+def _qualified(name: str, namespace: str) -> str:
+    return f"{namespace.rstrip('/')}/{name}"
 
 
 def executable_path(package: str, executable: str) -> str:

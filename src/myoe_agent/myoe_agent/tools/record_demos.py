@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 from myoe_agent.bags import metadata as md
+from myoe_agent.tools.child_process import die_with_parent
 
 # The expert's first episodes are not recorded: its first actions may go out before DDS has
 # matched the recorder's subscription. Skipping a fixed number keeps the recorded episodes the
@@ -85,7 +86,10 @@ def ros_process(package: str, exe: str, namespace: str, params: list[str]) -> su
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     print(f"[record_demos] starting {package} {exe}", flush=True)
-    return subprocess.Popen(cmd, env=env, start_new_session=True)
+    # The process dies with the thread calling this (see child_process). That is the main
+    # thread, or (test_demos_sim) a worker thread running main(), which returns only after
+    # run() has stopped every process it started: no thread ends before its children should.
+    return subprocess.Popen(cmd, env=env, start_new_session=True, preexec_fn=die_with_parent())
 
 
 def bridge_params(args: argparse.Namespace) -> list[str]:

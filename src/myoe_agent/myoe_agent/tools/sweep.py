@@ -10,8 +10,9 @@ does not end the sweep) into runs/sweeps/<name>/<task>/<agent>/seed<k>/, where <
 interrupted, no failed node) is skipped, so calling the same sweep again resumes it; a cell
 that ended badly is run again from scratch. One progress bar over the cells gives the ETA;
 `--dry-run` lists the cells and the time they are estimated to take. The sweep holds a
-ROS_DOMAIN_ID of its own, so its graphs never meet another one on this machine, and gives its
-nodes one torch thread each unless told otherwise (--torch-threads).
+ROS_DOMAIN_ID of its own, so its graphs never meet another one on this machine (it refuses to
+start if nodes are already running there, naming them), and gives its nodes one torch thread
+each unless told otherwise (--torch-threads). The runs, and their nodes, die with the sweep.
 
 A grid YAML (a path or a file in myoe_agent's config/):
 
@@ -43,6 +44,8 @@ import yaml
 
 from myoe_agent.core.metrics_log import format_duration
 from myoe_agent.ros_domain import claim_domain_id
+from myoe_agent.tools import launch
+from myoe_agent.tools.child_process import die_with_parent
 from myoe_agent.tools.evaluate import Protocol
 
 PER_CELL = ("task", "agent", "seed", "demo_noise", "run_dir")  # set by the grid, not protocol
@@ -206,8 +209,11 @@ def run_subprocess(protocol: Protocol, on_line: Callable[[str], None]) -> int:
     run_dir.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     with open(run_dir / "evaluate.log", "a") as log:
+        # evaluate (and through it its graph) dies with the sweep, however the sweep ends.
+        # Started from the thread that waits for it (run_sweep's, the main thread).
         proc = subprocess.Popen(evaluate_argv(protocol), stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True, env=env)
+                                stderr=subprocess.STDOUT, text=True, env=env,
+                                preexec_fn=die_with_parent())
         try:
             for line in proc.stdout:
                 log.write(line)
@@ -402,9 +408,12 @@ def main(argv: list[str] | None = None) -> int:
         os.environ["OMP_NUM_THREADS"] = str(args.torch_threads)
         print(f"[sweep] ROS_DOMAIN_ID {domain} (held for this sweep), OMP_NUM_THREADS "
               f"{args.torch_threads} in every node", flush=True)
+        found = launch.foreign_nodes()  # every cell's graph would refuse to start
+        if found:
+            raise launch.ForeignNodesError(found)
         start = time.monotonic()
         counts = run_sweep(grid, root)
-    except ValueError as err:
+    except (ValueError, launch.ForeignNodesError) as err:
         print(f"sweep: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
