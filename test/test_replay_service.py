@@ -156,6 +156,55 @@ def test_rate_limiter_holds_the_learner_and_an_insert_releases_a_waiting_sample(
     assert stats["sampled_steps"] == 20 and stats["inserted_steps"] == 20
 
 
+def test_the_insert_side_holds_an_actor_while_the_learner_lags_and_a_sample_releases_it(
+        tmp_path):
+    config = ReplayConfig(samples_per_insert=2, min_size_to_sample=1, error_buffer=8)
+    service = make(tmp_path, config)
+    assert service.may_insert() == (True, "")  # nothing owed yet
+    insert(service, episode(10), 1)  # the learner owes 2 x 10 rows, more than the buffer of 8
+    allowed, why = service.may_insert(timeout_s=0.05)
+    assert not allowed and "learner behind the train ratio" in why
+    results = []
+    waiter = threading.Thread(target=lambda: results.append(service.may_insert(timeout_s=5.0)))
+    started = time.monotonic()
+    waiter.start()
+    time.sleep(0.2)
+    assert service.sample("main", 2, 4).ready  # 8 rows: owes 14, still more than 8
+    time.sleep(0.2)
+    assert not results, "released before the learner caught up"
+    assert service.sample("main", 2, 4).ready  # owes 6: the waiting actor goes on
+    waiter.join(5.0)
+    assert results == [(True, "")] and time.monotonic() - started < 4.0
+    stats = service.stats()
+    assert stats["insert_waits"] == 1 and stats["samples_per_insert"] == 2
+
+
+def test_the_insert_side_never_holds_without_a_ratio_or_before_sampling_can_start(tmp_path):
+    no_ratio = make(tmp_path / "a", ReplayConfig(samples_per_insert=0, min_size_to_sample=1))
+    for i in range(3):
+        insert(no_ratio, episode(10), i)
+    assert no_ratio.may_insert() == (True, "")
+    too_small = make(tmp_path / "b", ReplayConfig(samples_per_insert=32, min_size_to_sample=50,
+                                                  error_buffer=0))
+    insert(too_small, episode(10), 1)  # owes 352 rows, but the learner cannot sample yet
+    assert too_small.may_insert() == (True, "")
+
+
+def test_the_two_sides_of_the_ratio_never_wait_for_each_other(tmp_path):
+    """With an error buffer smaller than a batch, an actor held at lag > buffer would leave a
+    learner that waits for lag >= batch - buffer stuck too; the insert side holds only beyond
+    the last batch's size."""
+    config = ReplayConfig(samples_per_insert=1, min_size_to_sample=1, error_buffer=2)
+    service = make(tmp_path, config)
+    insert(service, episode(20), 1)
+    for _ in range(2):
+        assert service.sample("main", 2, 5).ready  # 10 rows each: owes 0
+    insert(service, episode(5), 2)  # owes 5: more than the buffer, less than batch - buffer
+    assert service.limiter.lag() == 5
+    assert not service.sample("main", 2, 5, timeout_s=0.0).ready  # the learner waits...
+    assert service.may_insert() == (True, "")  # ...so the actor must not
+
+
 def test_sample_timeout_is_capped(tmp_path):
     service = make(tmp_path, ReplayConfig(min_size_to_sample=1000, max_sample_wait_s=0.1))
     started = time.monotonic()

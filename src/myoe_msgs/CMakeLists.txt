@@ -22,6 +22,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/Reset.srv"
   "srv/GetSpec.srv"
   "srv/InsertChunk.srv"
+  "srv/MayInsert.srv"
   "srv/Sample.srv"
   "srv/Stats.srv"
   "srv/SetMode.srv"

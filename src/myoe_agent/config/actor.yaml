@@ -14,5 +14,8 @@
     store_eval_episodes: false
     max_episodes: 0             # 0: run until shut down
     seed: 0                     # seed of the first robot reset
+    hold_for_learner: auto      # wait before a reset while the learner lags the train ratio:
+                                # auto (lockstep simulation yes, real robot never) | true | false
     replay_service: /replay/insert
+    may_insert_service: /replay/may_insert
     weights_topic: /policy_weights

@@ -12,7 +12,7 @@
     samples_per_insert: 32.0        # train ratio (sampled steps per inserted step); 0: off
     min_size_to_sample: 64          # main-table steps before any sampling
     error_buffer: 4096.0            # sampled steps the learner may run ahead of the ratio
-    max_sample_wait_s: 10.0         # cap on Sample.timeout_s
+    max_sample_wait_s: 10.0         # cap on Sample.timeout_s and MayInsert.timeout_s
     on_corrupt: quarantine          # corrupt file at start: quarantine (corrupt/) or fail
     seed: 0                         # sampling seed
     label_discount: 0.999           # preference labels (core/labels.py)

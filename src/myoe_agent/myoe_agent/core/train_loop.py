@@ -123,35 +123,40 @@ def expert_policy(env: SimEnv, expert: Expert) -> Callable[[dict, bool], np.ndar
     return act
 
 
-def train_online(agent: Agent, env: SimEnv, expert: Expert, *, budget_s: float = 150.0,
+def train_online(agent: Agent, env: SimEnv, expert: Expert, *, env_steps: int = 5_000,
                  demos: int = 5, max_episodes: int = 10_000, pretrain: int = 0,
                  eval_every: int = 1, final_eval: int = 0, seed: int = 0,
                  progress: bool = True) -> LoopResult:
-    """Learn online within `budget_s` seconds of wall time: demos first, then alternate a
-    training episode (updates at the config's train ratio) and, every `eval_every` episodes,
-    one evaluation episode (eval mode, not stored); then `final_eval` more evaluation
-    episodes with the final policy (inside the budget: training stops early for them)."""
+    """Learn online for a fixed number of training env steps (so a fixed number of updates:
+    what is learned never depends on the machine's speed or load): demos first, then `pretrain`
+    updates, then alternate a training episode (updates at the config's train ratio) and, every
+    `eval_every` episodes, one evaluation episode (eval mode, not stored); then `final_eval`
+    more evaluation episodes with the final policy. Wall time is measured, never a budget."""
     cfg = agent.config.runtime
     main, positive = SequenceReplay(seed=seed), SequenceReplay(seed=seed + 1)
     for i in range(demos):
         episode = label_episode(collect_episode(env, expert_policy(env, expert), seed + i), True)
         main.add(episode)
         positive.add(episode)
-    start, updates, env_steps, owed = time.monotonic(), 0, 0, float(pretrain)
-    budget_s = budget_s - final_eval * _eval_seconds(env, agent)
+    start, updates, steps, owed = time.monotonic(), 0, 0, float(pretrain)
     result = LoopResult([], [], 0, 0, 0.0, {})
     per_update = cfg.batch_size * cfg.sequence_length / cfg.train_ratio  # env steps / update
-    for episode_index in range(max_episodes):
-        if time.monotonic() - start > budget_s:
-            break
-        while owed >= 1.0 and time.monotonic() - start < budget_s:
+
+    def train_owed() -> None:
+        nonlocal updates, owed
+        while owed >= 1.0:
             batch = main.sample(agent.batch_size, agent.sequence_length)
             pos = positive.sample(agent.batch_size, agent.sequence_length) \
                 if cfg.positive_batches else None
             result.last_metrics = agent.train(batch, pos)
             updates, owed = updates + 1, owed - 1.0
+
+    for episode_index in range(max_episodes):
+        if steps >= env_steps:
+            break
+        train_owed()
         episode = label_episode(collect_episode(env, agent_policy(agent, "train")), False)
-        env_steps += len(episode["reward"]) - 1
+        steps += len(episode["reward"]) - 1
         owed += (len(episode["reward"]) - 1) / per_update
         main.add(episode)
         if is_positive(episode):
@@ -161,28 +166,23 @@ def train_online(agent: Agent, env: SimEnv, expert: Expert, *, budget_s: float =
             evaluation = collect_episode(env, agent_policy(agent, "eval"))
             result.eval_success.append(bool(evaluation["success"].any()))
         if progress:
-            _report(result, updates, env_steps, time.monotonic() - start, budget_s)
+            _report(result, updates, steps, time.monotonic() - start, env_steps)
+    train_owed()  # the last episode's updates too: pretrain + env steps / per_update in all
     for _ in range(final_eval):
         evaluation = collect_episode(env, agent_policy(agent, "eval"))
         result.eval_success.append(bool(evaluation["success"].any()))
-    result.updates, result.env_steps = updates, env_steps
+    result.updates, result.env_steps = updates, steps
     result.seconds = time.monotonic() - start
     return result
 
 
-def _eval_seconds(env: SimEnv, agent: Agent) -> float:
-    """Time of one evaluation episode, measured once (to reserve it in the budget)."""
-    start = time.monotonic()
-    collect_episode(env, agent_policy(agent, "eval"))
-    return time.monotonic() - start
-
-
-def _report(result: LoopResult, updates: int, steps: int, elapsed: float, budget: float) -> None:
+def _report(result: LoopResult, updates: int, steps: int, elapsed: float, total: int) -> None:
     n = len(result.train_success)
     if n % 10:
         return
-    print(f"[train_online] {n} episodes, {steps} env steps, {updates} updates "
+    eta = max(total - steps, 0) / max(steps / max(elapsed, 1e-9), 1e-9)
+    print(f"[train_online] {n} episodes, {steps}/{total} env steps, {updates} updates "
           f"({updates / max(elapsed, 1e-9):.1f}/s), train success (last 10) "
           f"{np.mean(result.train_success[-10:]):.2f}, eval success (last 20) "
-          f"{result.success_rate():.2f}, {elapsed:.0f}/{budget:.0f} s", file=sys.stderr,
-          flush=True)
+          f"{result.success_rate():.2f}, {elapsed:.0f} s, ETA {eta:.0f} s",
+          file=sys.stderr, flush=True)

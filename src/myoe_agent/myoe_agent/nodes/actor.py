@@ -5,7 +5,12 @@ Interfaces (relative names follow the node's namespace, so one namespace holds o
   sub  observation (myoe_msgs/Observation)        pub  action (myoe_msgs/Action)
   sub  policy_weights (transient local)           pub  episode_result (myoe_msgs/EpisodeResult)
   cli  get_spec, reset (the robot)                cli  replay/insert (myoe_msgs/InsertChunk)
-  srv  actor/set_mode (myoe_msgs/SetMode)         srv  actor/stats (myoe_msgs/Stats)
+  srv  actor/set_mode (myoe_msgs/SetMode)         cli  replay/may_insert (myoe_msgs/MayInsert)
+  srv  actor/stats (myoe_msgs/Stats)
+
+In a lockstep simulation the actor waits before each training reset while the learner lags the
+replay's train ratio (nodes/ratio_hold.py; parameter hold_for_learner), so updates per env step
+do not depend on machine load; a robot with a control rate is never held.
 """
 
 from __future__ import annotations
@@ -29,6 +34,8 @@ from myoe_agent.core.episode import EpisodeError
 from myoe_agent.core.episode_buffer import EpisodeBuffer
 from myoe_agent.core.spec import RobotSpec
 from myoe_agent.nodes import params, qos
+from myoe_agent.nodes.ratio_hold import SETTINGS as HOLD_SETTINGS
+from myoe_agent.nodes.ratio_hold import RatioHold, holds_for_learner
 from myoe_agent.nodes.spin import spin
 
 MODES = ("train", "eval")
@@ -53,9 +60,18 @@ class ActorNode(Node):
                                            "episodes (0: run until shut down)")
         self.reset_seed = params.declare(self, "seed", 0, "seed of the first reset of the robot")
         replay_srv = params.declare(self, "replay_service", "/replay/insert", "InsertChunk srv")
+        self.may_insert_srv = params.declare(self, "may_insert_service", "/replay/may_insert",
+                                             "MayInsert srv of the replay's train ratio")
+        self.hold_setting = params.declare(
+            self, "hold_for_learner", "auto", "wait before a training reset while the learner "
+            "lags the replay's train ratio: auto (a lockstep simulation waits, a robot with a "
+            "control rate never does), true or false")
         weights_topic = params.declare(self, "weights_topic", "/policy_weights", "weights topic")
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+        if self.hold_setting not in HOLD_SETTINGS:
+            raise ValueError(f"hold_for_learner must be one of {HOLD_SETTINGS}, got "
+                             f"{self.hold_setting!r}")
 
         self.agent_params = params.declare_agent_params(self)
         self.replay_service, self.weights_topic = replay_srv, weights_topic
@@ -94,6 +110,9 @@ class ActorNode(Node):
         self.cli_reset = self.create_client(Reset, "reset", callback_group=self._io)
         self.cli_insert = self.create_client(InsertChunk, self.replay_service,
                                              callback_group=self._io)
+        self.hold = RatioHold(self, self.may_insert_srv, lambda: self._inserts_in_flight,
+                              callback_group=self._io) \
+            if holds_for_learner(self.hold_setting, spec) else None
         self.srv_mode = self.create_service(SetMode, "actor/set_mode", self.on_set_mode)
         self.srv_stats = self.create_service(Stats, "actor/stats", self.on_stats)
         self.tmr_start = self.create_timer(0.1, self.start_first_episode,
@@ -102,7 +121,8 @@ class ActorNode(Node):
         self.ready = True
         self.get_logger().info(f"actor for {spec.robot}/{spec.task} in {self.mode} mode, "
                                f"agent {self.agent_params['agent']}/"
-                               f"{self.agent_params['preset']}")
+                               f"{self.agent_params['preset']}; "
+                               f"{'held' if self.hold else 'never held'} by the train ratio")
 
     # --- episodes ----------------------------------------------------------------------------
 
@@ -122,6 +142,9 @@ class ActorNode(Node):
             self._stop_deadline = time.monotonic() + STOP_WAIT_S
             self.tmr_stop = self.create_timer(0.05, self.finish_when_delivered,
                                               callback_group=self._io)
+            return
+        if self.hold is not None and self.current_mode == "train":
+            self.hold.wait_then(lambda: self.cli_reset.call_async(Reset.Request(seed=seed)))
             return
         self.cli_reset.call_async(Reset.Request(seed=seed))
 
@@ -276,6 +299,9 @@ class ActorNode(Node):
 
     def on_stats(self, request: Stats.Request, response: Stats.Response):
         stats = dict(self.counts, policy_version=self.policy_version)
+        if self.ready:
+            stats.update(self.hold.stats() if self.hold else {"held_s": 0.0, "holds": 0,
+                                                               "held_now": 0.0})
         response.keys, response.values = list(stats), [float(v) for v in stats.values()]
         return response
 

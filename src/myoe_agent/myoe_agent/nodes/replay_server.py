@@ -2,13 +2,15 @@
 
   srv  replay/insert (myoe_msgs/InsertChunk)    accepted only once the chunk is on disk
   srv  replay/sample (myoe_msgs/Sample)         [B, T, ...] per column, plus rho, valid, ...
+  srv  replay/may_insert (myoe_msgs/MayInsert)  the ratio's insert side: holds simulated actors
   srv  replay/stats  (myoe_msgs/Stats)          core.replay.server.STAT_KEYS
   cli  <robot_namespace>/get_spec               unless spec_file is given
 
 The services appear once the robot's spec is known and the directory is loaded. A sample
 request waits for the rate limiter up to min(timeout_s, max_sample_wait_s): the node runs in a
-MultiThreadedExecutor with sampling, inserting and stats in separate mutually exclusive
-callback groups, so inserts (which release a waiting sample) and stats are served meanwhile.
+MultiThreadedExecutor with sampling, inserting, may_insert and stats in separate mutually
+exclusive callback groups, so inserts (which release a waiting sample), samples (which release
+a waiting actor) and stats are served meanwhile.
 Everything else is core.replay.ReplayService; see its docstring.
 """
 
@@ -18,7 +20,7 @@ import json
 from pathlib import Path
 
 import rclpy
-from myoe_msgs.srv import InsertChunk, Sample, Stats
+from myoe_msgs.srv import InsertChunk, MayInsert, Sample, Stats
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
@@ -65,7 +67,8 @@ class ReplayServerNode(Node):
             min_size_to_sample=d(self, "min_size_to_sample", 64, "main-table steps before "
                                  "any sampling"),
             error_buffer=d(self, "error_buffer", 4096.0, "steps the learner may run ahead"),
-            max_sample_wait_s=d(self, "max_sample_wait_s", 10.0, "cap on a sample's wait"),
+            max_sample_wait_s=d(self, "max_sample_wait_s", 10.0, "cap on the wait of a "
+                                "sample or may_insert request"),
             on_corrupt=d(self, "on_corrupt", "quarantine", "a corrupt file at start: "
                          "quarantine (move to corrupt/, log an error) or fail"),
             seed=d(self, "seed", 0, "sampling seed"), labels=labels)
@@ -76,6 +79,7 @@ class ReplayServerNode(Node):
         self.grp_insert = MutuallyExclusiveCallbackGroup()
         self.grp_sample = MutuallyExclusiveCallbackGroup()
         self.grp_stats = MutuallyExclusiveCallbackGroup()
+        self.grp_hold = MutuallyExclusiveCallbackGroup()
         if spec_file:
             try:
                 spec = read_spec_file(spec_file)
@@ -103,10 +107,14 @@ class ReplayServerNode(Node):
                                               callback_group=self.grp_sample)
         self.srv_stats = self.create_service(Stats, "replay/stats", self.on_stats,
                                              callback_group=self.grp_stats)
+        self.srv_may_insert = self.create_service(MayInsert, "replay/may_insert",
+                                                  self.on_may_insert,
+                                                  callback_group=self.grp_hold)
         stats = self.service.stats()
         self.get_logger().info(f"serving {stats['episodes']:.0f} episodes "
                                f"({stats['steps']:.0f} steps, {stats['expert_episodes']:.0f} "
-                               f"expert) on replay/insert, replay/sample, replay/stats")
+                               f"expert) on replay/insert, replay/sample, replay/may_insert, "
+                               f"replay/stats")
 
     def fail(self, reason: str) -> None:
         self.failed = f"the replay server cannot start: {reason}"
@@ -135,6 +143,10 @@ class ReplayServerNode(Node):
         if result.ready:
             response.batch.header.stamp = self.get_clock().now().to_msg()
             response.batch.tensors = conversions.arrays_to_tensors(result.sequences.columns)
+        return response
+
+    def on_may_insert(self, request: MayInsert.Request, response: MayInsert.Response):
+        response.allowed, response.message = self.service.may_insert(request.timeout_s)
         return response
 
     def on_stats(self, request: Stats.Request, response: Stats.Response):

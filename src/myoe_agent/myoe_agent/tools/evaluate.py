@@ -28,6 +28,7 @@ from pathlib import Path
 
 import rclpy
 from myoe_msgs.msg import EpisodeResult
+from myoe_msgs.srv import Stats
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
@@ -133,7 +134,8 @@ class Progress:
 
 
 def run(p: Protocol) -> tuple[Path, dict]:
-    """Run the protocol; returns the run directory and the summary written to run.json."""
+    """Run the protocol; returns the run directory and the summary written to run.json.
+    Exits (SystemExit, with the names) when the ROS domain has nodes of another process."""
     run_dir = Path(p.run_dir or f"runs/{p.task}-{p.agent}-seed{p.seed}-"
                    f"{time.strftime('%Y%m%d-%H%M%S')}").resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -149,10 +151,19 @@ def run(p: Protocol) -> tuple[Path, dict]:
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("evaluate", context=context)
     node.create_subscription(EpisodeResult, "/a0/episode_result", progress.on_result, qos.STEPS)
+    stats_clients = {"replay": node.create_client(Stats, "/replay/stats"),
+                     "actor": node.create_client(Stats, "/a0/actor/stats")}
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     previous = _interrupt_on_signals()
-    graph.start()
+    try:
+        graph.start()  # this process's own node above is not counted as foreign
+    except launch.ForeignNodesError as err:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        raise SystemExit(f"evaluate: {err}") from None  # a message and exit code 1 (main_job too)
     dead, interrupted = None, False
     try:
         while not progress.budget_spent():
@@ -163,13 +174,59 @@ def run(p: Protocol) -> tuple[Path, dict]:
     except KeyboardInterrupt:
         interrupted = True
         print("[eval] interrupted; stopping the graph (each node saves its state)", flush=True)
+    node_stats = {name: ask_stats(executor, client) for name, client in stats_clients.items()}
     codes = graph.stop()
     for signum, handler in previous.items():
         signal.signal(signum, handler)
     node.destroy_node()
     rclpy.try_shutdown(context=context)
-    summary = write_results(p, run_dir, progress, dead, codes, interrupted)
+    summary = write_results(p, run_dir, progress, dead, codes, interrupted, node_stats)
     return run_dir, summary
+
+
+def ask_stats(executor, client, timeout_s: float = 5.0) -> dict[str, float]:
+    """A node's Stats answer as a dict; {} when it does not answer in time."""
+    if not client.service_is_ready():
+        return {}
+    future = client.call_async(Stats.Request())
+    end = time.monotonic() + timeout_s
+    while not future.done() and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.1)
+    if not future.done() or future.result() is None:
+        client.remove_pending_request(future)
+        return {}
+    return dict(zip(future.result().keys, future.result().values))
+
+
+def ratio_summary(replay: dict[str, float], actor: dict[str, float],
+                  train_env_steps: int) -> dict[str, float | None]:
+    """The train ratio the run achieved against the configured one, from the replay server's
+    counters: updates (main batches) per training env step, and how long the actor was held."""
+    samples, sampled = replay.get("samples", 0.0), replay.get("sampled_steps", 0.0)
+    configured = replay.get("samples_per_insert")
+    achieved = samples / train_env_steps if train_env_steps and replay else None
+    per_update = sampled / samples if samples else None
+    return {
+        "updates_per_env_step": None if achieved is None else round(achieved, 5),
+        "configured_updates_per_env_step":
+            round(configured / per_update, 5) if configured and per_update else None,
+        "replayed_steps_per_env_step":
+            round(sampled / train_env_steps, 3) if train_env_steps and replay else None,
+        "samples_per_insert": configured,
+        "actor_held_s": actor.get("held_s"),
+    }
+
+
+def format_ratio(summary: dict) -> str:
+    """'0.0312 updates per env step (configured 0.0312)', or why it is not known."""
+    achieved = summary.get("updates_per_env_step")
+    configured = summary.get("configured_updates_per_env_step")
+    if achieved is None:
+        return "updates per env step unknown (the replay server did not answer)"
+    text = f"{achieved:.4f} updates per env step"
+    if configured:
+        text += f" (configured {configured:.4f}, {achieved / configured:.0%})"
+    return text
 
 
 def _interrupt_on_signals() -> dict:
@@ -190,7 +247,7 @@ def _interrupt_on_signals() -> dict:
 
 
 def write_results(p: Protocol, run_dir: Path, progress: Progress, dead, codes,
-                  interrupted: bool) -> dict:
+                  interrupted: bool, node_stats: dict | None = None) -> dict:
     episode_log.write_csv(progress.rows, run_dir / "results.csv")
     last, count = episode_log.last_n_success(progress.rows, p.last_n)
     summary = {
@@ -201,6 +258,8 @@ def write_results(p: Protocol, run_dir: Path, progress: Progress, dead, codes,
         "eval_episodes": sum(r.mode == "eval" for r in progress.rows),
         "wall_s": round(progress.elapsed, 1), "exit_codes": codes,
         "failed_node": dead.name if dead is not None else None, "interrupted": interrupted,
+        **ratio_summary((node_stats or {}).get("replay", {}), (node_stats or {}).get("actor", {}),
+                        progress.train_steps),
     }
     (run_dir / "run.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     if dead is not None:
@@ -259,8 +318,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(err))
     _, summary = run(protocol)
     print(f"[eval] {protocol.task} {protocol.agent} seed {protocol.seed}: success over the last "
-          f"{summary['last_n_episodes']} eval episodes {summary['success_last_n']:.2f}",
-          flush=True)
+          f"{summary['last_n_episodes']} eval episodes {summary['success_last_n']:.2f}; "
+          f"{format_ratio(summary)}", flush=True)
     return 1 if summary["failed_node"] else 0
 
 

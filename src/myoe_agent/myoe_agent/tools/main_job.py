@@ -41,8 +41,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"[main] SUMMARY {protocol.task} | {protocol.agent}/{protocol.preset} | "
           f"{format_duration(summary['wall_s'])} | {summary['train_env_steps']} train env steps, "
           f"{summary['train_episodes']} train episodes | eval success over the last "
-          f"{summary['last_n_episodes']}: {summary['success_last_n']:.2f} (target 0.80)",
-          flush=True)
+          f"{summary['last_n_episodes']}: {summary['success_last_n']:.2f} (target 0.80) | "
+          f"{evaluate.format_ratio(summary)}", flush=True)
     return 1 if summary["failed_node"] and not summary["interrupted"] else 0
 
 

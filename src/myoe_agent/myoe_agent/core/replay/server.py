@@ -13,6 +13,10 @@ The replay_server node wraps one ReplayService. What it does:
   inserts; "positive" sampling rides along with it: it needs the main table's minimum size
   and one positive episode, and does not count against the ratio (the learner does one
   positive batch per main batch).
+- may_insert(timeout_s): the other side of the ratio. A simulated actor asks before each reset
+  and waits, up to min(timeout_s, max_sample_wait_s) per request, while the learner lags the
+  ratio by more than the error buffer; so updates per env step follow the configured ratio
+  whatever the machine's load. A real robot never asks (it cannot be paused).
 - Expert episodes (demos loaded at start, or chunks with is_expert) are pinned in both tables:
   never evicted and not counted against the capacities. (The reference lets the main table's
   FIFO evict demonstrations after 5e5 steps; pinning keeps a restarted server's contents
@@ -57,7 +61,7 @@ STAT_KEYS = (
     "rejected_chunks", "write_errors", "eval_chunks_dropped", "eval_episodes_dropped",
     "abandoned_episodes", "duplicate_episode_ids", "evicted_episodes",
     "positive_evicted_episodes", "corrupt_files", "bytes_on_disk", "memory_bytes",
-    "rate_allowance")
+    "rate_allowance", "samples_per_insert", "insert_waits")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -326,9 +330,24 @@ class ReplayService:
                 self.limiter.sample(steps)
                 self.counts["samples"] += 1
                 self.counts["sampled_steps"] += steps
+                self._cond.notify_all()  # an actor held by the ratio may go on
             else:
                 self.counts["positive_samples"] += 1
         return SampleResult(True, "", sequences)
+
+    def may_insert(self, timeout_s: float = 0.0) -> tuple[bool, str]:
+        """(True, "") when an actor may start another episode under the ratio; otherwise waits
+        up to min(timeout_s, max_sample_wait_s) for the learner and answers (False, why)."""
+        wait = min(max(float(timeout_s), 0.0), self.config.max_sample_wait_s)
+        deadline = time.monotonic() + wait
+        with self._cond:
+            while reason := self.limiter.insert_check(self.tables["main"].num_steps):
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    self.counts["insert_waits"] += 1
+                    return False, reason
+                self._cond.wait(remaining)
+        return True, ""
 
     def _check_request(self, table: str, batch_size: int, sequence_length: int) -> str:
         if table not in self.tables:
@@ -371,5 +390,6 @@ class ReplayService:
                 corrupt_files=self.storage.corrupt_files,
                 bytes_on_disk=self.storage.bytes_on_disk,
                 memory_bytes=row_bytes(self.layout) * (main.num_steps + positive.num_steps),
-                rate_allowance=self.limiter.allowance())
+                rate_allowance=self.limiter.allowance(),
+                samples_per_insert=self.limiter.samples_per_insert)
             return {key: float(values.get(key, 0)) for key in STAT_KEYS}
