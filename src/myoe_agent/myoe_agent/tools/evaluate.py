@@ -174,7 +174,10 @@ def run(p: Protocol) -> tuple[Path, dict]:
     except KeyboardInterrupt:
         interrupted = True
         print("[eval] interrupted; stopping the graph (each node saves its state)", flush=True)
-    node_stats = {name: ask_stats(executor, client) for name, client in stats_clients.items()}
+    try:
+        node_stats = {name: ask_stats(executor, client) for name, client in stats_clients.items()}
+    except KeyboardInterrupt:  # a second Ctrl-C: the graph must still be stopped cleanly
+        node_stats, interrupted = {}, True
     codes = graph.stop()
     for signum, handler in previous.items():
         signal.signal(signum, handler)
