@@ -34,8 +34,7 @@ from myoe_agent.core.episode import EpisodeError
 from myoe_agent.core.episode_buffer import EpisodeBuffer
 from myoe_agent.core.spec import RobotSpec
 from myoe_agent.nodes import params, qos
-from myoe_agent.nodes.ratio_hold import SETTINGS as HOLD_SETTINGS
-from myoe_agent.nodes.ratio_hold import RatioHold, holds_for_learner
+from myoe_agent.nodes.ratio_hold import RatioHold, check_setting, holds_for_learner
 from myoe_agent.nodes.spin import spin
 
 MODES = ("train", "eval")
@@ -62,16 +61,13 @@ class ActorNode(Node):
         replay_srv = params.declare(self, "replay_service", "/replay/insert", "InsertChunk srv")
         self.may_insert_srv = params.declare(self, "may_insert_service", "/replay/may_insert",
                                              "MayInsert srv of the replay's train ratio")
-        self.hold_setting = params.declare(
+        self.hold_setting = check_setting(params.declare(
             self, "hold_for_learner", "auto", "wait before a training reset while the learner "
             "lags the replay's train ratio: auto (a lockstep simulation waits, a robot with a "
-            "control rate never does), true or false")
+            "control rate never does), true or false"))
         weights_topic = params.declare(self, "weights_topic", "/policy_weights", "weights topic")
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
-        if self.hold_setting not in HOLD_SETTINGS:
-            raise ValueError(f"hold_for_learner must be one of {HOLD_SETTINGS}, got "
-                             f"{self.hold_setting!r}")
 
         self.agent_params = params.declare_agent_params(self)
         self.replay_service, self.weights_topic = replay_srv, weights_topic

@@ -27,12 +27,17 @@ ASK_TIMEOUT_S = 1.0  # the replay server may hold each request this long (capped
 LOG_EVERY_S = 10.0
 
 
+def check_setting(setting: str) -> str:
+    """The hold_for_learner value, or a ValueError naming the valid ones."""
+    if setting not in SETTINGS:
+        raise ValueError(f"hold_for_learner must be one of {SETTINGS}, got {setting!r}")
+    return setting
+
+
 def holds_for_learner(setting: str, spec: RobotSpec) -> bool:
     """Whether an actor of this robot waits for the learner: auto holds a lockstep simulation
     (control_rate_hz 0) and never a robot that runs at a fixed rate."""
-    if setting not in SETTINGS:
-        raise ValueError(f"hold_for_learner must be one of {SETTINGS}, got {setting!r}")
-    if setting == "auto":
+    if check_setting(setting) == "auto":
         return spec.control_rate_hz == 0.0
     return setting == "true"
 
@@ -51,7 +56,6 @@ class RatioHold:
         self._future = None
         self._since = self._last_log = 0.0
         self._refused = False
-        self._reason = ""
 
     @property
     def waiting(self) -> bool:
@@ -95,7 +99,6 @@ class RatioHold:
 
     def _note(self, reason: str) -> None:
         now = time.monotonic()
-        self._reason = reason
         if now - self._last_log >= LOG_EVERY_S:
             self._last_log = now
             self.node.get_logger().info(f"held by the rate limiter for "

@@ -79,7 +79,8 @@ def run_one(args: argparse.Namespace) -> dict:
             "act_ms": 1e3 * statistics.median(act_times), "params": agent.parameter_counts(),
             "peak_mib": peak, "memory": "cuda max allocated" if args.device == "cuda"
             else "process peak RSS", "device": args.device, "threads": args.threads,
-            "autocast": agent.autocast, "autocast_reason": agent.autocast_reason}
+            "autocast": agent.autocast, "autocast_setting": agent.config.runtime.autocast,
+            "autocast_reason": agent.autocast_reason}
 
 
 def _parse_set(items: list[str]):
@@ -96,7 +97,7 @@ def _parse_set(items: list[str]):
 def precision(result: dict) -> str:
     """What the row trained in: "bf16" or "fp32", and "auto" where auto chose it."""
     chosen = "bf16" if result.get("autocast") == "bf16" else "fp32"
-    return chosen + (" auto" if result.get("autocast_reason", "").startswith("auto") else "")
+    return chosen + (" auto" if result.get("autocast_setting") == "auto" else "")
 
 
 def report(result: dict) -> str:

@@ -221,13 +221,8 @@ def foreign_nodes(wait_s: float = DISCOVERY_WAIT_S, exclude: Iterable[str] = ())
                                  enable_rosout=False, start_parameter_services=False)
         try:
             me = node.get_fully_qualified_name()
-            end = time.monotonic() + wait_s
-            while True:  # the graph cache fills in the middleware's threads: nothing to spin
-                names = [_qualified(name, ns) for name, ns in node.get_node_names_and_namespaces()]
-                left = end - time.monotonic()
-                if left <= 0:
-                    break
-                time.sleep(min(0.25, left))
+            time.sleep(wait_s)  # the graph cache fills in the middleware's threads: no spinning
+            names = [_qualified(name, ns) for name, ns in node.get_node_names_and_namespaces()]
         finally:
             node.destroy_node()
     finally:
