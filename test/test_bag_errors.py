@@ -55,6 +55,16 @@ def error_of(bag, spec=None):
     return str(info.value)
 
 
+def dropped_of(bag, spec, episode_id):
+    """The one reason the episode was dropped; the bag's other episodes are all kept."""
+    report = converter.read_episodes(bag, spec, progress=False)
+    (why,) = report.truncated
+    assert f"(id {episode_id}," in why
+    assert sorted(c.metadata["episode_id"] for c in report.episodes) == sorted(
+        {0, 1, 2} - {episode_id})
+    return why
+
+
 def test_missing_action_topic(tmp_path):
     observations = [m for m in flat(streams()) if m[0] == "observation"]
     bag = plain_bag(tmp_path / "b", as_topics(observations), {"/observation":
@@ -88,7 +98,7 @@ def test_out_of_order_stamps(tmp_path):
     observations = [m for m in items if m[0] == "observation" and m[2].episode_id == 1]
     restamp(observations[4][2], observations[2][1])  # step 4 stamped before step 3
     bag = plain_bag(tmp_path / "b", as_topics(items))
-    message = error_of(bag, SPEC)
+    message = dropped_of(bag, SPEC, 1)  # one bad episode does not lose the bag
     assert "out-of-order" in message and "episode 1" in message and "step 4" in message
 
 
@@ -97,7 +107,7 @@ def test_duplicated_stamps(tmp_path):
     observations = [m for m in items if m[0] == "observation" and m[2].episode_id == 2]
     restamp(observations[3][2], observations[2][1])
     bag = plain_bag(tmp_path / "b", as_topics(items))
-    assert "duplicated stamp" in error_of(bag, SPEC)
+    assert "duplicated stamp" in dropped_of(bag, SPEC, 2)
 
 
 def test_duplicated_observation(tmp_path):
@@ -107,7 +117,7 @@ def test_duplicated_observation(tmp_path):
     restamp(copy[2], items[index][1] + 1)
     items.insert(index + 1, copy)
     bag = plain_bag(tmp_path / "b", as_topics(items))
-    assert "duplicated step 3" in error_of(bag, SPEC)
+    assert "duplicated step 3" in dropped_of(bag, SPEC, 0)
 
 
 def serialize_then_load(msg):
@@ -119,10 +129,10 @@ def test_missing_observation_and_missing_action(tmp_path):
     items = flat(streams())
     gap = [m for m in items if not (m[0] == "observation" and m[2].episode_id == 0
                                     and m[2].step == 4)]
-    assert "were not recorded" in error_of(plain_bag(tmp_path / "a", as_topics(gap)), SPEC)
+    assert "were not recorded" in dropped_of(plain_bag(tmp_path / "a", as_topics(gap)), SPEC, 0)
     lost = [m for m in items if not (m[0] == "action" and m[2].episode_id == 1
                                      and m[2].step == 2)]
-    message = error_of(plain_bag(tmp_path / "b", as_topics(lost)), SPEC)
+    message = dropped_of(plain_bag(tmp_path / "b", as_topics(lost)), SPEC, 1)
     assert "episode 1 step 2" in message and "no action answers" in message
 
 
@@ -160,27 +170,68 @@ def test_a_damaged_file_keeps_the_episodes_before_it(tmp_path):
     last.write_bytes(last.read_bytes()[:200])
     report = converter.read_episodes(tmp_path / "b", progress=False)
     assert len(report.episodes) == 2 and "damaged" in report.truncated[0]
-    assert any("b_2.mcap: unreadable" in w for w in report.warnings)
+    (damage,) = report.damage
+    assert damage.startswith("b_2.mcap: byte ") and "cut off" in damage
 
 
 def test_cli_exit_status_and_messages(tmp_path, capsys):
     synthetic.record(tmp_path / "good", SPEC, flat(streams(2)))
     assert bag_to_episodes.main([str(tmp_path / "good"), "--out", str(tmp_path / "o"),
                                  "--quiet", "--task", "reach"]) == 0
-    assert "2 episodes, 16 steps, 2 successful" in capsys.readouterr().out
-    assert bag_to_episodes.main([str(tmp_path / "good"), "--out", str(tmp_path / "o"),
+    out = capsys.readouterr().out
+    assert "2 episodes kept, 0 dropped; 16 steps, 2 successful" in out
+    assert "kept: episode 1 (id 1, good_1.mcap): 8 steps, successful" in out
+    assert bag_to_episodes.main([str(tmp_path / "good"), "--out", str(tmp_path / "t"),
                                  "--quiet", "--task", "push"]) == 1
     assert "recorded for task 'reach', expected 'push'" in capsys.readouterr().err
+    assert not (tmp_path / "t").exists()  # nothing written on an error
     synthetic.record(tmp_path / "cut", SPEC, flat(streams())[:-7])
-    assert bag_to_episodes.main([str(tmp_path / "cut"), "--out", str(tmp_path / "o"),
+    assert bag_to_episodes.main([str(tmp_path / "cut"), "--out", str(tmp_path / "c"),
                                  "--quiet"]) == 3
-    assert sorted(p.name for p in (tmp_path / "o").glob("cut_*")) == [
+    captured = capsys.readouterr()
+    assert "dropped: episode 2 (id 2, cut_2.mcap)" in captured.out
+    assert "--allow-truncated" in captured.err
+    assert sorted(p.name for p in (tmp_path / "c").iterdir()) == [
         "cut_ep000.safetensors", "cut_ep001.safetensors"]
+    assert bag_to_episodes.main([str(tmp_path / "cut"), "--out", str(tmp_path / "c2"),
+                                 "--quiet", "--allow-truncated"]) == 0
     spec_file = tmp_path / "spec.json"
     spec_file.write_text(json.dumps(SPEC.to_dict()))
     plain = plain_bag(tmp_path / "plain", as_topics(flat(streams(1))))
-    assert bag_to_episodes.main([str(plain), "--out", str(tmp_path / "o"), "--quiet",
+    assert bag_to_episodes.main([str(plain), "--out", str(tmp_path / "p"), "--quiet",
                                  "--spec", str(spec_file)]) == 0
+
+
+def test_cli_output_is_written_whole_or_not_at_all(tmp_path, capsys):
+    synthetic.record(tmp_path / "long", SPEC, flat(streams(3)))
+    synthetic.record(tmp_path / "long2", SPEC, flat(streams(2)))
+    out = tmp_path / "o"
+
+    def run(*args):
+        return bag_to_episodes.main([*args, "--out", str(out), "--quiet"])
+
+    assert run(str(tmp_path / "long")) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert len(before) == 3
+    assert run(str(tmp_path / "long2")) == 1  # an existing output, no --overwrite
+    assert "exists and is not empty; --overwrite" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    # a run that fails on its second bag writes nothing, even with --overwrite
+    assert run(str(tmp_path / "long2"), str(tmp_path / "missing"), "--overwrite") == 1
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    # --overwrite replaces the whole set: no stale file of the longer conversion survives
+    assert run(str(tmp_path / "long2"), "--overwrite") == 0
+    assert sorted(p.name for p in out.iterdir()) == ["long2_ep000.safetensors",
+                                                     "long2_ep001.safetensors"]
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+    (tmp_path / "file").write_text("x")
+    capsys.readouterr()
+    assert bag_to_episodes.main([str(tmp_path / "long"), "--out", str(tmp_path / "file"),
+                                 "--quiet"]) == 1
+    assert "is a file, not a folder" in capsys.readouterr().err
+    (out / "notes.txt").write_text("mine")
+    assert run(str(tmp_path / "long"), "--overwrite") == 1
+    assert "not episode files ['notes.txt']" in capsys.readouterr().err
 
 
 def test_incomplete_episodes_can_be_left_out_of_the_bag(tmp_path):

@@ -1,5 +1,6 @@
 """The demonstrations shipped in bags/: valid rosbag2 metadata, five complete successful expert
-episodes each, state plus one 64x64 camera, as bags/README.md lists them."""
+episodes each, state plus one 64x64 camera, as bags/README.md lists them, with every MCAP CRC
+set (a damaged copy is caught)."""
 
 import os
 from pathlib import Path
@@ -30,6 +31,17 @@ def test_shipped_bag_holds_five_successful_demos(robot, task):
         (camera,) = report.spec.camera_names
         assert episode[f"image/{camera}"].shape[1:] == (64, 64, 3)
         assert episode["state"].shape[1] == report.spec.state_dim
+
+
+def test_shipped_bags_carry_their_crcs():
+    from mcap.records import Chunk, DataEnd
+    from mcap.stream_reader import StreamReader
+
+    for path in sorted((ROOT / "bags").rglob("*.mcap")):
+        with open(path, "rb") as f:
+            records = list(StreamReader(f, emit_chunks=True, validate_crcs=True).records)
+        assert all(r.uncompressed_crc for r in records if isinstance(r, Chunk)), path
+        assert all(r.data_section_crc for r in records if isinstance(r, DataEnd)), path
 
 
 def test_shipped_bags_stay_small():

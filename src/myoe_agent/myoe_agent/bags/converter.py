@@ -2,10 +2,13 @@
 robot's spec, labelled (core/labels.py) and written with core.episode_io.
 
 Each observation is paired with the action that answers it (same episode_id and step): row t
-of an episode is observation t plus action t (zeros on the last row). An episode whose start or
-end was not recorded is *truncated*: it is reported and skipped, and every complete episode
-is still converted. Anything else that is wrong (missing topic, unknown type, wrong dimension,
-out-of-order or duplicated stamps, missing steps or actions) raises BagError naming it.
+of an episode is observation t plus action t (zeros on the last row). Messages are taken in
+log-time order within each file, whatever order they are stored in. An episode that cannot be
+used as a whole is *dropped* with the reason (its start or end was not recorded, its file is
+damaged where it may hold part of it, it holds less than the recorder listed, its stamps jump
+back, a step or action is missing); every other episode is still converted. What is wrong
+with the bag as a whole (missing topic, unknown type, wrong dimension, a spec that does not
+fit) raises BagError naming it.
 """
 
 from __future__ import annotations
@@ -22,10 +25,12 @@ from myoe_agent.bags.episode_rows import (
     ActionRecord,
     ObsRecord,
     build_episode,
+    damage,
     index_actions,
     segments,
 )
 from myoe_agent.bags.errors import BagError
+from myoe_agent.bags.output import check_target, episode_name, write_output
 from myoe_agent.bags.reader import BagReader
 from myoe_agent.bags.typestore import ACTION, OBSERVATION
 from myoe_agent.core.episode import Episode
@@ -46,7 +51,8 @@ class ConvertedEpisode:
 
 @dataclasses.dataclass
 class ConversionReport:
-    """What one bag gave: the episodes, the ones skipped as truncated, and warnings."""
+    """What one bag gave: the episodes, the ones dropped (`truncated`: each with its reason),
+    the integrity problems of its files (`damage`, file and byte offset each) and warnings."""
 
     bag: Path
     spec: RobotSpec
@@ -54,6 +60,7 @@ class ConversionReport:
     truncated: list[str] = dataclasses.field(default_factory=list)
     warnings: list[str] = dataclasses.field(default_factory=list)
     files: list[Path] = dataclasses.field(default_factory=list)
+    damage: list[str] = dataclasses.field(default_factory=list)
 
     @property
     def steps(self) -> int:
@@ -155,26 +162,39 @@ def collect(reader: BagReader, progress: bool = True) -> tuple[list[ObsRecord],
             bar.update(1)
             mb += len(message.data) / 1e6
             role = _role(message, names)
+            if role is None:
+                continue
+            msg = reader.decode_or_lose(message)
+            if msg is None:
+                continue
             if role == "observation":
-                msg = reader.decode(message)
                 try:
                     row = conversions.observation_to_arrays(msg)
                 except ValueError as err:
                     raise BagError(f"{message.topic} episode {msg.episode_id} step {msg.step}: "
                                    f"{err}") from None
                 observations.append(ObsRecord(int(msg.episode_id), int(msg.step), _stamp(msg),
-                                              row, message.file))
-            elif role == "action":
-                msg = reader.decode(message)
+                                              row, message.file, message.log_time_ns))
+            else:
                 actions.append(ActionRecord(int(msg.episode_id), int(msg.step), _stamp(msg),
-                                            np.asarray(msg.values, np.float32)))
+                                            np.asarray(msg.values, np.float32),
+                                            message.log_time_ns, message.file))
             if bar.n % 500 == 0:
                 bar.set_postfix(observations=len(observations), MB=f"{mb:.1f}")
+    if not observations and reader.damage:
+        raise BagError(f"{reader.path}: no intact messages to convert; "
+                       f"{'; '.join(reader.damage[:3])}")
     for role, records in (("observation", observations), ("action", actions)):
         if not records:
             where = names.get(role, "any topic")
             raise BagError(f"{reader.path}: missing topic: no {role} messages on {where}")
-    return observations, actions
+    return log_order(observations, reader.files), log_order(actions, reader.files)
+
+
+def log_order(records: list, files: Sequence[Path]) -> list:
+    """Records in file order, and in log-time order within a file (stable for equal times)."""
+    rank = {path.name: i for i, path in enumerate(files)}
+    return sorted(records, key=lambda r: (rank.get(getattr(r, "file", ""), 0), r.log_ns))
 
 
 def _role(message: Any, names: dict[str, str]) -> str | None:
@@ -213,18 +233,23 @@ def read_episodes(bag: str | Path, spec: RobotSpec | None = None, *, is_expert: 
     report = ConversionReport(reader.path, spec, warnings=warnings)
     observations, actions = collect(reader, progress)
     report.warnings.extend(reader.problems)
+    report.damage.extend(reader.damage)
     entries = md.custom_json(reader.custom_data, md.KEY_EPISODES) or []
     robot = reader.custom_data.get(md.KEY_ROBOT, spec.robot)
     task = reader.custom_data.get(md.KEY_TASK, spec.task)
-    index = index_actions(actions)
+    index, bad_actions = index_actions(actions)
     found, unread = segments(observations, entries)
     for entry in unread:
         report.truncated.append(f"episode {entry.get('index', '?')} (id {entry.get('episode_id')}"
                                 f", {entry.get('file', '?')}): listed in metadata.yaml but none "
                                 f"of its observations could be read (damaged file)")
+    damaged = damaged_segments(found, reader)
     for number, segment in enumerate(found):
         number = int((segment.entry or {}).get("index", number))
-        episode, problem = build_episode(segment, index, spec, report.warnings, drop)
+        problem = damaged.get(id(segment)) or bad_actions.get(segment.episode_id)
+        episode = None
+        if problem is None:
+            episode, problem = build_episode(segment, index, spec, report.warnings, drop)
         if problem is not None:
             report.truncated.append(f"episode {number} (id {segment.episode_id}, "
                                     f"{segment.file}): {problem}")
@@ -238,27 +263,46 @@ def read_episodes(bag: str | Path, spec: RobotSpec | None = None, *, is_expert: 
     return report
 
 
+def damaged_segments(found: Sequence, reader: BagReader) -> dict[int, str]:
+    """id(segment) -> why it is dropped, for the segments a damaged stretch of their file may
+    hold part of (the damage lies between the episodes before and after it in that file)."""
+    out: dict[int, str] = {}
+    by_file: dict[str, list] = {}
+    for segment in found:
+        by_file.setdefault(segment.file, []).append(segment)
+    for file, group in by_file.items():
+        check = reader.checks.get(file)
+        if check is None or not check.lost:
+            continue
+        group.sort(key=lambda g: g.records[0].log_ns)
+        for i, segment in enumerate(group):
+            before = group[i - 1].records[-1].log_ns if i else -1
+            after = group[i + 1].records[0].log_ns if i + 1 < len(group) else 2**63
+            if damage(check.lost, before, after):
+                out[id(segment)] = (f"its file is damaged where it may hold part of this "
+                                    f"episode ({check.problems[0] if check.problems else '?'})")
+    return out
+
+
+def output_files(report: ConversionReport) -> list[tuple[str, Any, dict[str, Any]]]:
+    """(file name, episode, metadata) of each converted episode, as output.write_output takes."""
+    return [(episode_name(report.bag, c.metadata["episode_index"]), c.episode, c.metadata)
+            for c in report.episodes]
+
+
 def convert_bag(bag: str | Path, out_dir: str | Path, spec: RobotSpec | None = None, *,
                 is_expert: bool = True, progress: bool = True, overwrite: bool = False,
                 cameras: Sequence[str] | None = None, limit: int | None = None,
                 check: Callable[[ConversionReport], None] | None = None) -> ConversionReport:
     """Convert one bag and write each episode (the first `limit` ones) to
-    out_dir/<bag>_ep<index>.safetensors; `check(report)` may raise BagError before anything is
-    written."""
-    from myoe_agent.core.episode_io import save_episode
-
+    out_dir/<bag>_ep<index>.safetensors, all at once (bags.output); `check(report)` may raise
+    BagError before anything is written. An existing non-empty out_dir needs `overwrite`,
+    which replaces it whole."""
+    check_target(Path(out_dir), overwrite)
     report = read_episodes(bag, spec, is_expert=is_expert, progress=progress, cameras=cameras)
     if check is not None:
         check(report)
     if limit is not None:
         report.episodes = report.episodes[:max(0, limit)]
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    for converted in report.episodes:
-        name = f"{report.bag.name}_ep{converted.metadata['episode_index']:03d}.safetensors"
-        path = out / name
-        if path.exists() and not overwrite:
-            raise BagError(f"{path} exists; pass overwrite=True (--overwrite) to replace it")
-        save_episode(path, converted.episode, converted.metadata)
-        report.files.append(path)
+    report.files = write_output(out_dir, output_files(report), overwrite=overwrite)
     return report

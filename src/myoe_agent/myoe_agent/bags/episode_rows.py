@@ -1,6 +1,11 @@
 """From decoded observation/action records to episode columns: splitting the observation stream
 into episodes, the ordering checks, pairing each observation with its action, and the shape
-checks against the robot's spec."""
+checks against the robot's spec.
+
+Records arrive sorted by log time within each file (storage order need not be time order).
+What is wrong with one episode (stamps that jump back, missing steps or actions, damage in
+its file, fewer steps than the recorder listed) drops that episode with a reason; the others
+are kept."""
 
 from __future__ import annotations
 
@@ -26,6 +31,7 @@ class ObsRecord:
     stamp_ns: int
     row: dict[str, np.ndarray]
     file: str
+    log_ns: int = 0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -34,6 +40,12 @@ class ActionRecord:
     step: int
     stamp_ns: int
     values: np.ndarray
+    log_ns: int = 0
+    file: str = ""
+
+
+class EpisodeProblem(BagError):
+    """Something wrong with one episode only: it is dropped, the bag's others are kept."""
 
 
 @dataclasses.dataclass
@@ -66,44 +78,69 @@ def segments(observations: Sequence[ObsRecord], entries: Sequence[dict]
         if match is not None:
             unused.remove(match)
             segment.entry = match
-    for segment in out:
-        check_order(segment)
     return out, unused
 
 
 def check_order(segment: Segment) -> None:
-    """Observation steps must count up by one and stamps must strictly increase."""
+    """Observation steps must count up by one and header stamps must strictly increase (in
+    log-time order); EpisodeProblem otherwise."""
     for a, b in zip(segment.records, segment.records[1:]):
         where = f"observation episode {segment.episode_id} ({b.file})"
         if b.step == a.step:
-            raise BagError(f"{where}: duplicated step {b.step} (stamps {a.stamp_ns}, "
-                           f"{b.stamp_ns} ns)")
+            raise EpisodeProblem(f"{where}: duplicated step {b.step} (stamps {a.stamp_ns}, "
+                                 f"{b.stamp_ns} ns)")
         if b.stamp_ns == a.stamp_ns:
-            raise BagError(f"{where}: duplicated stamp {b.stamp_ns} ns at steps {a.step} and "
-                           f"{b.step}")
+            raise EpisodeProblem(f"{where}: duplicated stamp {b.stamp_ns} ns at steps {a.step} "
+                                 f"and {b.step}")
         if b.step < a.step or b.stamp_ns < a.stamp_ns:
-            raise BagError(f"{where}: out-of-order: step {b.step} (stamp {b.stamp_ns} ns) "
-                           f"recorded after step {a.step} (stamp {a.stamp_ns} ns)")
+            raise EpisodeProblem(f"{where}: out-of-order: step {b.step} (stamp {b.stamp_ns} "
+                                 f"ns) logged after step {a.step} (stamp {a.stamp_ns} ns)")
         if b.step != a.step + 1:
-            raise BagError(f"{where}: steps jump from {a.step} to {b.step} (observations "
-                           f"{a.step + 1}..{b.step - 1} were not recorded)")
+            raise EpisodeProblem(f"{where}: steps jump from {a.step} to {b.step} (observations "
+                                 f"{a.step + 1}..{b.step - 1} were not recorded)")
 
 
-def index_actions(actions: Iterable[ActionRecord]) -> dict[tuple[int, int], ActionRecord]:
-    """(episode_id, step) -> the last action answering that observation; action stamps must
-    strictly increase within an episode."""
+def index_actions(actions: Iterable[ActionRecord]
+                  ) -> tuple[dict[tuple[int, int], ActionRecord], dict[int, str]]:
+    """(episode_id, step) -> the last action answering that observation, and episode_id -> why
+    its actions are unusable (header stamps that do not strictly increase in log-time order)."""
     index: dict[tuple[int, int], ActionRecord] = {}
     last: dict[int, ActionRecord] = {}
+    bad: dict[int, str] = {}
     for action in actions:
         prev = last.get(action.episode_id)
         if prev is not None and action.stamp_ns <= prev.stamp_ns:
             kind = "duplicated" if action.stamp_ns == prev.stamp_ns else "out-of-order"
-            raise BagError(f"action episode {action.episode_id}: {kind} stamp "
+            bad.setdefault(action.episode_id,
+                           f"action episode {action.episode_id}: {kind} stamp "
                            f"{action.stamp_ns} ns at step {action.step} (previous action: "
                            f"step {prev.step}, {prev.stamp_ns} ns)")
         last[action.episode_id] = action
         index[(action.episode_id, action.step)] = action
-    return index
+    return index, bad
+
+
+def damage(lost: Sequence[tuple[int, int]], before: int, after: int) -> bool:
+    """Whether a log-time range lost in an episode's file may hold part of the episode:
+    anything between the end of the episode before (`before`) and the start of the next
+    (`after`) may."""
+    return any(lo < after and hi > before for lo, hi in lost)
+
+
+def listed_mismatch(segment: Segment) -> str | None:
+    """What the recorder listed for the episode (observations, last step, success) that the
+    data read back does not have, or None."""
+    entry = segment.entry
+    if not entry:
+        return None
+    last = segment.records[-1]
+    checks = (("observations", len(segment.records)), ("last_step", last.step),
+              ("success", any(bool(r.row["success"]) for r in segment.records)))
+    for key, have in checks:
+        if key in entry and entry[key] != have:
+            return (f"the recorder listed {key}={entry[key]!r}, the file holds {have!r} "
+                    f"(the file lost data)")
+    return None
 
 
 def truncation(segment: Segment) -> str | None:
@@ -146,12 +183,13 @@ def _actions(segment: Segment, index: dict, spec: RobotSpec) -> tuple[np.ndarray
         action = index.get((segment.episode_id, record.step))
         where = f"episode {segment.episode_id} step {record.step} ({record.file})"
         if action is None:
-            raise BagError(f"{where}: no action answers this observation (not recorded)")
+            raise EpisodeProblem(f"{where}: no action answers this observation (not "
+                                 f"recorded)")
         if action.values.shape != (spec.action_dim,):
             raise BagError(f"{where}: wrong dimension: the action has {action.values.size} "
                            f"values, the spec says {spec.action_dim}")
         if not np.isfinite(action.values).all():
-            raise BagError(f"{where}: the action has non-finite values")
+            raise EpisodeProblem(f"{where}: the action has non-finite values")
         out[t] = spec.clip_action(action.values)
         clipped += int(not np.array_equal(out[t], action.values))
     return out, clipped
@@ -163,16 +201,23 @@ def build_episode(segment: Segment, index: dict, spec: RobotSpec,
     """(episode, None) for a complete segment, (None, why) for a truncated one. Columns in
     `drop` (cameras the task does not use) are left out; actions outside the spec's bounds are
     clipped (as the robot clips them), with a warning."""
-    problem = truncation(segment)
+    problem = truncation(segment) or listed_mismatch(segment)
     if problem is not None:
         return None, problem
+    try:
+        check_order(segment)
+    except EpisodeProblem as err:
+        return None, str(err)
     drop = set(drop)
     rows = [{k: v for k, v in r.row.items() if k not in drop} for r in segment.records]
     for record, row in zip(segment.records, rows):
         check_row(row, spec, f"episode {segment.episode_id} step {record.step} ({record.file})")
     episode: Episode = {key: np.stack([row[key] for row in rows]).astype(column_dtype(key))
                         for key in rows[0]}
-    episode["action"], clipped = _actions(segment, index, spec)
+    try:
+        episode["action"], clipped = _actions(segment, index, spec)
+    except EpisodeProblem as err:
+        return None, str(err)
     if clipped and warnings is not None:
         warnings.append(f"episode {segment.episode_id} ({segment.file}): {clipped} actions "
                         f"outside the spec's bounds were clipped")

@@ -5,6 +5,8 @@ close, so a process that dies mid-file leaves a file no reader indexes. Here eve
 its own file: it is written in a staging folder (`.partial/`), closed, fsynced and moved into
 the bag, and only then is metadata.yaml (rewritten atomically) extended with it. A crash loses
 the episode being recorded and nothing before it; the bag stays a valid split rosbag2 bag.
+Each file gets its chunk, data-section and summary CRCs (mcap_check.seal), so a reader tells a
+damaged copy from an intact one.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from rosbags.typesys.store import Typestore
 
 from myoe_agent.bags import metadata as md
 from myoe_agent.bags.errors import BagError
+from myoe_agent.bags.mcap_check import seal
 from myoe_agent.bags.typestore import default_typestore, definition
 
 STAGING = ".partial"
@@ -116,6 +119,7 @@ class EpisodeBagWriter:
         stem = self._file_stem(index)
         staged = writer.path / f"{stem}.mcap"
         target = self.path / f"{stem}.mcap"
+        seal(staged)  # rosbags leaves every CRC 0 ("not computed"); readers check them now
         with open(staged, "rb+") as f:
             os.fsync(f.fileno())
         os.replace(staged, target)

@@ -1,0 +1,386 @@
+"""Bags of standard topics (`ros2 bag record /joint_states /camera/color/image_raw ...`) into
+the same preference-masked episodes, through a small YAML mapping (docs/demos.md, "Bring your
+own bag"; an example in config/mapping_px100.yaml):
+
+  robot, task, control_rate_hz        the rate rows are resampled to
+  state:    topic + joints (+ fields) for sensor_msgs/JointState, or topic + paths (numbers)
+  cameras:  name -> topic (sensor_msgs/Image or CompressedImage); image_size: [height, width]
+  actions:  from: next_state (the joint positions measured `lookahead` rows later, as the
+            drivers' teach mode does) or from: topic (+ joints or paths); low, high
+  episodes: gap_s (a gap between state messages longer than this), topic (each message
+            starts one) or per_file: true
+  success:  all: true (every episode a successful demo: its last row), last_k, or topic
+
+Row k of an episode is sampled at t0 + k / control_rate_hz (log time): each stream's newest
+message at or before it (zero-order hold). t0 is the first time every stream has a message in
+the episode; the last row is at or before its last state message. The RobotSpec built from the
+mapping is written next to the episodes for the learner (output.SPEC_FILE).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from myoe_agent.bags.errors import BagError
+from myoe_agent.core.spec import RobotSpec
+
+JOINT_FIELDS = ("position", "velocity", "effort")
+IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+CHANNELS = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1, "8UC1": 1, "8UC3": 3}
+
+
+@dataclasses.dataclass(frozen=True)
+class Source:
+    """Where a vector comes from: a topic and either joints (JointState) or field paths."""
+
+    topic: str
+    joints: tuple[str, ...] = ()
+    fields: tuple[str, ...] = ("position",)
+    paths: tuple[str, ...] = ()
+
+    def names(self) -> tuple[str, ...]:
+        if self.joints:
+            return tuple(f"{j}.{f}" for j in self.joints for f in self.fields)
+        return self.paths
+
+
+@dataclasses.dataclass(frozen=True)
+class BagMapping:
+    robot: str
+    task: str
+    control_rate_hz: float
+    state: Source
+    action_low: float | tuple[float, ...]  # one bound for all action values, or one each
+    action_high: float | tuple[float, ...]
+    cameras: dict[str, str] = dataclasses.field(default_factory=dict)
+    image_size: tuple[int, int] = (64, 64)
+    action_from: str = "next_state"
+    action_lookahead: int = 1
+    action_joints: tuple[str, ...] = ()  # next_state: which state joints (default: all)
+    action_source: Source | None = None
+    episode_gap_s: float = 0.0
+    episode_topic: str = ""
+    episode_per_file: bool = False
+    success_all: bool = False
+    success_last_k: int = 0
+    success_topic: str = ""
+    max_episode_steps: int = 0
+
+    @property
+    def period_ns(self) -> int:
+        return int(round(1e9 / self.control_rate_hz))
+
+
+def _need(data: dict, key: str, where: str, kind: type | tuple = object) -> Any:
+    if key not in data:
+        raise BagError(f"mapping: {where}{key} is missing")
+    value = data[key]
+    if not isinstance(value, kind):
+        raise BagError(f"mapping: {where}{key} must be {getattr(kind, '__name__', kind)}, got "
+                       f"{value!r}")
+    return value
+
+
+def _source(data: Any, where: str) -> Source:
+    if not isinstance(data, dict):
+        raise BagError(f"mapping: {where} must be a mapping with a topic")
+    unknown = set(data) - {"topic", "joints", "fields", "paths", "from", "lookahead", "low",
+                           "high"}
+    if unknown:
+        raise BagError(f"mapping: unknown keys {sorted(unknown)} in {where}")
+    topic = _need(data, "topic", f"{where}.", str)
+    joints = tuple(str(j) for j in data.get("joints") or ())
+    paths = tuple(str(p) for p in data.get("paths") or ())
+    fields = tuple(str(f) for f in data.get("fields") or ("position",))
+    if bool(joints) == bool(paths):
+        raise BagError(f"mapping: {where} needs either joints (a JointState topic) or paths "
+                       f"(numeric fields of any message), not {'both' if joints else 'neither'}")
+    bad = [f for f in fields if f not in JOINT_FIELDS]
+    if bad:
+        raise BagError(f"mapping: {where}.fields {bad} are not JointState arrays "
+                       f"{list(JOINT_FIELDS)}")
+    for path in paths:
+        _parse_path(path, where)
+    return Source(topic, joints, fields, paths)
+
+
+def _bound(value: Any, key: str) -> float | tuple[float, ...]:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(value, list) and value and all(isinstance(v, (int, float)) for v in value):
+        return tuple(float(v) for v in value)
+    raise BagError(f"mapping: actions.{key} must be a number or a list of numbers, got "
+                   f"{value!r}")
+
+
+def bounds(value: float | tuple[float, ...], size: int, key: str) -> tuple[float, ...]:
+    """One bound per action value."""
+    if isinstance(value, float):
+        return (value,) * size
+    if len(value) != size:
+        raise BagError(f"mapping: actions.{key} has {len(value)} values for {size} action "
+                       f"values")
+    return value
+
+
+def _one_of(data: dict, keys: Sequence[str], where: str) -> str:
+    given = [k for k in keys if k in data]
+    if len(given) != 1:
+        raise BagError(f"mapping: {where} needs exactly one of {list(keys)}, got {given}")
+    return given[0]
+
+
+def parse_mapping(data: Any) -> BagMapping:
+    """A BagMapping from the YAML's mapping; BagError names the first wrong field."""
+    if not isinstance(data, dict):
+        raise BagError("mapping: the file must hold a YAML mapping")
+    known = {"robot", "task", "control_rate_hz", "state", "cameras", "image_size", "actions",
+             "episodes", "success", "max_episode_steps"}
+    unknown = set(data) - known
+    if unknown:
+        raise BagError(f"mapping: unknown keys {sorted(unknown)} (known: {sorted(known)})")
+    rate = float(_need(data, "control_rate_hz", "", (int, float)))
+    if rate <= 0:
+        raise BagError("mapping: control_rate_hz must be positive")
+    state = _source(_need(data, "state", "", dict), "state")
+    cameras = data.get("cameras") or {}
+    if not isinstance(cameras, dict):
+        raise BagError("mapping: cameras must map camera names to {topic: ...}")
+    camera_topics = {}
+    for name, camera in cameras.items():
+        if not isinstance(camera, dict) or not isinstance(camera.get("topic"), str):
+            raise BagError(f"mapping: cameras.{name} needs a topic")
+        camera_topics[str(name)] = camera["topic"]
+    size = data.get("image_size", [64, 64])
+    if not (isinstance(size, list) and len(size) == 2 and all(isinstance(v, int) and v > 0
+                                                                for v in size)):
+        raise BagError(f"mapping: image_size must be [height, width], got {size!r}")
+    actions = _need(data, "actions", "", dict)
+    action_from = actions.get("from", "next_state")
+    if action_from == "next_state":
+        joints = tuple(str(j) for j in actions.get("joints") or state.joints)
+        missing = [j for j in joints if j not in state.joints]
+        if missing or (not joints and not state.paths):
+            raise BagError(f"mapping: actions.joints {missing or list(joints)} must be joints of "
+                           f"state.joints {list(state.joints)}")
+        if state.joints and "position" not in state.fields:
+            raise BagError("mapping: actions.from next_state needs position in state.fields")
+        lookahead = actions.get("lookahead", 1)
+        if not isinstance(lookahead, int) or lookahead < 1:
+            raise BagError("mapping: actions.lookahead must be a whole number >= 1")
+        source = None
+    elif action_from == "topic":
+        source = _source(actions, "actions")
+        joints, lookahead = (), 0
+    else:
+        raise BagError(f"mapping: actions.from must be next_state or topic, got {action_from!r}")
+    low = _bound(_need(actions, "low", "actions.", (int, float, list)), "low")
+    high = _bound(_need(actions, "high", "actions.", (int, float, list)), "high")
+    episodes = _need(data, "episodes", "", dict)
+    kind = _one_of(episodes, ("gap_s", "topic", "per_file"), "episodes")
+    success = _need(data, "success", "", dict)
+    rule = _one_of(success, ("all", "last_k", "topic"), "success")
+    if rule == "last_k" and not (isinstance(success["last_k"], int) and success["last_k"] > 0):
+        raise BagError("mapping: success.last_k must be a whole number >= 1")
+    if rule == "all" and success["all"] is not True:
+        raise BagError("mapping: success.all may only be true (or use last_k / topic)")
+    if kind == "gap_s" and not (isinstance(episodes["gap_s"], (int, float))
+                                and episodes["gap_s"] > 0):
+        raise BagError("mapping: episodes.gap_s must be a positive number of seconds")
+    return BagMapping(
+        robot=str(_need(data, "robot", "", str)), task=str(_need(data, "task", "", str)),
+        control_rate_hz=rate, state=state, action_low=low, action_high=high,
+        cameras=camera_topics, image_size=(size[0], size[1]), action_from=action_from,
+        action_lookahead=lookahead, action_joints=joints, action_source=source,
+        episode_gap_s=float(episodes.get("gap_s", 0.0)),
+        episode_topic=str(episodes.get("topic", "")),
+        episode_per_file=episodes.get("per_file") is True,
+        success_all=rule == "all", success_last_k=int(success.get("last_k", 0)),
+        success_topic=str(success.get("topic", "")),
+        max_episode_steps=int(data.get("max_episode_steps", 0)))
+
+
+def load_mapping(path: str | Path) -> BagMapping:
+    from ruamel.yaml import YAML
+    from ruamel.yaml.error import YAMLError
+
+    try:
+        data = YAML(typ="safe").load(Path(path).read_text(encoding="utf8"))
+    except OSError as err:
+        raise BagError(f"--mapping {path}: cannot read ({err.strerror})") from None
+    except YAMLError as err:
+        raise BagError(f"--mapping {path}: not valid YAML ({err})") from None
+    try:
+        return parse_mapping(data)
+    except BagError as err:
+        raise BagError(f"--mapping {path}: {err}") from None
+
+
+def robot_spec(mapping: BagMapping, max_steps: int, state_names: Sequence[str],
+               action_dim: int) -> RobotSpec:
+    """The spec of the mapped episodes (state_names and action_dim as the data has them).
+    When the actions are the state's joint positions, the joints are named with the action
+    bounds as their limits."""
+    height, width = mapping.image_size
+    low = bounds(mapping.action_low, action_dim, "low")
+    high = bounds(mapping.action_high, action_dim, "high")
+    joints = mapping.action_joints if mapping.action_joints == mapping.state.joints else ()
+    try:
+        return RobotSpec(
+            robot=mapping.robot, task=mapping.task, state_dim=len(state_names),
+            action_dim=action_dim, action_low=low, action_high=high,
+            camera_names=tuple(mapping.cameras), image_height=height, image_width=width,
+            state_names=tuple(state_names), control_rate_hz=mapping.control_rate_hz,
+            max_episode_steps=mapping.max_episode_steps or max(1, max_steps),
+            joint_names=joints, joint_lower=low if joints else (),
+            joint_upper=high if joints else ())
+    except ValueError as err:
+        raise BagError(f"mapping: it does not make a valid RobotSpec ({err})") from None
+
+
+# --- extracting values from decoded messages -------------------------------------------------
+
+_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
+
+
+def _parse_path(path: str, where: str = "paths") -> list[tuple[str, list[int]]]:
+    parts = []
+    for part in path.split("."):
+        match = _PART.match(part)
+        if match is None:
+            raise BagError(f"mapping: {where}: {path!r} is not a field path like "
+                           f"pose.position.x or data[2]")
+        parts.append((match.group(1), [int(i) for i in re.findall(r"\d+", match.group(2))]))
+    return parts
+
+
+def field_values(msg: Any, path: str) -> np.ndarray:
+    """The numbers at a field path of a decoded message (a scalar or a numeric array)."""
+    value = msg
+    for name, indices in _parse_path(path):
+        if not hasattr(value, name):
+            raise BagError(f"field path {path!r}: no field {name!r} in "
+                           f"{type(value).__name__}")
+        value = getattr(value, name)
+        for i in indices:
+            try:
+                value = value[i]
+            except (IndexError, TypeError):
+                raise BagError(f"field path {path!r}: index {i} is out of range") from None
+    try:
+        return np.atleast_1d(np.asarray(value, np.float64)).ravel()
+    except (TypeError, ValueError):
+        raise BagError(f"field path {path!r} is not numeric ({type(value).__name__})") from None
+
+
+def vector(msg: Any, source: Source) -> np.ndarray:
+    if source.joints:
+        names = list(getattr(msg, "name", None) or [])
+        out = []
+        for joint in source.joints:
+            if joint not in names:
+                raise BagError(f"{source.topic}: joint {joint!r} is not in the message (it "
+                               f"names {names})")
+            k = names.index(joint)
+            for field in source.fields:
+                values = getattr(msg, field)
+                if len(values) <= k:
+                    raise BagError(f"{source.topic}: {field} has {len(values)} values for "
+                                   f"{len(names)} joints")
+                out.append(float(values[k]))
+        return np.asarray(out, np.float32)
+    return np.concatenate([field_values(msg, p) for p in source.paths]).astype(np.float32)
+
+
+def vector_names(msg: Any, source: Source) -> list[str]:
+    """The names of a vector's values: joint.field, or a path (path[i] for each value of an
+    array)."""
+    if source.joints:
+        return list(source.names())
+    names = []
+    for path in source.paths:
+        size = len(field_values(msg, path))
+        names += [path] if size == 1 else [f"{path}[{i}]" for i in range(size)]
+    return names
+
+
+def image(msg: Any, msgtype: str, size: tuple[int, int], topic: str) -> np.ndarray:
+    """An RGB uint8 image of `size` (height, width) from an Image or CompressedImage."""
+    import cv2
+
+    if msgtype.endswith("CompressedImage"):
+        decoded = cv2.imdecode(np.frombuffer(bytes(msg.data), np.uint8), cv2.IMREAD_COLOR)
+        if decoded is None:
+            raise BagError(f"{topic}: a {msg.format!r} CompressedImage does not decode")
+        rgb = cv2.cvtColor(decoded, cv2.COLOR_BGR2RGB)
+    else:
+        channels = CHANNELS.get(msg.encoding)
+        if channels is None:
+            raise BagError(f"{topic}: image encoding {msg.encoding!r} is not supported "
+                           f"({sorted(CHANNELS)})")
+        h, w, step = int(msg.height), int(msg.width), int(msg.step)
+        raw = np.frombuffer(bytes(msg.data), np.uint8)
+        if raw.size < h * step or step < w * channels:
+            raise BagError(f"{topic}: a {w}x{h} {msg.encoding} image has {raw.size} bytes")
+        pixels = raw[:h * step].reshape(h, step)[:, :w * channels].reshape(h, w, channels)
+        if channels == 1:
+            rgb = np.repeat(pixels, 3, axis=2)
+        elif msg.encoding.startswith("bgr"):
+            rgb = pixels[:, :, 2::-1]
+        else:
+            rgb = pixels[:, :, :3]
+    height, width = size
+    if rgb.shape[:2] != (height, width):
+        rgb = cv2.resize(np.ascontiguousarray(rgb), (width, height),
+                         interpolation=cv2.INTER_AREA)
+    return np.ascontiguousarray(rgb, np.uint8)
+
+
+@dataclasses.dataclass
+class Stream:
+    """One topic's values in log-time order: times (ns), values, header stamps, files."""
+
+    times: Any = dataclasses.field(default_factory=list)  # a list, an int64 array once sorted
+    names: list[str] = dataclasses.field(default_factory=list)  # of a vector's values
+    values: list[Any] = dataclasses.field(default_factory=list)
+    stamps: list[int] = dataclasses.field(default_factory=list)
+    files: list[str] = dataclasses.field(default_factory=list)
+
+    def add(self, time: int, value: Any, stamp: int, file: str) -> None:
+        self.times.append(time)
+        self.values.append(value)
+        self.stamps.append(stamp)
+        self.files.append(file)
+
+    def sort(self) -> None:
+        order = sorted(range(len(self.times)), key=lambda i: self.times[i])
+        for key in ("values", "stamps", "files"):
+            setattr(self, key, [getattr(self, key)[i] for i in order])
+        self.times = np.asarray(self.times, np.int64)[order]
+
+    def at(self, t: int, lo: int) -> Any:
+        """The newest value logged at or before t and not before lo (None if there is none)."""
+        i = int(np.searchsorted(self.times, t, side="right")) - 1
+        return self.values[i] if i >= 0 and self.times[i] >= lo else None
+
+    def first_after(self, lo: int) -> int | None:
+        i = int(np.searchsorted(self.times, lo, side="left"))
+        return int(self.times[i]) if i < len(self.times) else None
+
+    def between(self, lo: int, hi: int) -> range:
+        """Indices of the values logged in [lo, hi]."""
+        return range(int(np.searchsorted(self.times, lo, side="left")),
+                     int(np.searchsorted(self.times, hi, side="right")))
+
+
+def header_stamp(msg: Any) -> int:
+    header = getattr(msg, "header", None)
+    if header is None:
+        return 0
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
