@@ -8,10 +8,18 @@ from dynamixel_sdk import protocol2_packet_handler as p2
 
 from myoe_px100_driver import dynamixel_protocol as dxl
 from myoe_px100_driver import xl430
-from myoe_px100_driver.dynamixel_bus import DynamixelBus, DynamixelError, StuffingPacketHandler
+from myoe_px100_driver.dynamixel_bus import (
+    DynamixelBus,
+    DynamixelError,
+    StuffingPacketHandler,
+    _tally,
+)
 from myoe_px100_driver.emulator import DynamixelBusEmulator
 
 IDS = [1, 2, 3, 4, 5]
+# The emulator is a thread of this process: on a loaded CI machine it can miss the SDK's
+# 34 ms reply window, which the tests here are not about
+LATENCY_MS = 50.0
 
 
 def wait_for(condition, timeout=1.0):
@@ -31,7 +39,7 @@ def emulator():
 
 @pytest.fixture
 def bus(emulator):
-    bus = DynamixelBus(emulator.port, 1_000_000, retries=2)
+    bus = DynamixelBus(emulator.port, 1_000_000, retries=2, latency_ms=LATENCY_MS)
     bus.open()
     yield bus
     bus.close()
@@ -96,11 +104,18 @@ def test_sync_write_of_a_value_that_needs_stuffing(bus, emulator):
 def test_corrupted_status_checksums_are_retried_then_reported(bus, emulator):
     emulator.corrupt(1)
     assert bus.read(1, xl430.ID, 1) == 1  # the retry gets a good packet
-    assert bus.stats["retries"] == 1
+    assert bus.stats["retries"] >= 1  # one for the bad checksum (a late reply under load adds one)
     emulator.corrupt(10)
+    # Under load a try can also time out before the emulator answers; the message names every
+    # distinct failure of the three tries, so the corrupted replies are named either way
     with pytest.raises(DynamixelError, match="Incorrect status packet") as err:
         bus.read(1, xl430.ID, 1)
-    assert err.value.servo_id == 1
+    assert err.value.servo_id == 1 and "after 3 tries" in str(err.value)
+
+
+def test_the_final_error_tallies_each_distinct_failure():
+    assert _tally(["A", "B", "A"]) == "A (x2); B"
+    assert _tally(["A"]) == "A"
 
 
 def test_the_servo_answers_a_corrupted_instruction_with_a_crc_error(bus, emulator):

@@ -347,3 +347,27 @@ def test_a_graph_refuses_to_start_among_nodes_it_did_not_start(foreign_talker, t
     assert done.returncode == 2, done.stdout + done.stderr
     assert "/foreign_talker" in done.stderr and "Traceback" not in done.stderr, done.stderr
     assert not (tmp_path / "cli_logs").exists()
+
+
+CHECKER = """
+import rclpy
+rclpy.init()
+checker = rclpy.create_node("myoe_domain_check_424242")  # another process's domain check
+talker = rclpy.create_node("other_talker")
+rclpy.spin(talker)
+"""
+
+
+def test_another_processs_domain_check_is_not_a_foreign_node():
+    """A test polling the domain while a bringup starts: the bringup must not refuse because
+    of the poller's check node, and must still see a real node of the same process."""
+    proc = popen([sys.executable, "-c", CHECKER])
+    try:
+        end, seen = time.monotonic() + 60, []
+        while "/other_talker" not in seen:
+            assert proc.poll() is None and time.monotonic() < end, "the checker never came up"
+            seen = launch.foreign_nodes(wait_s=0.5)
+        assert not [n for n in seen if "myoe_domain_check" in n], seen
+    finally:
+        proc.kill()
+        proc.wait()

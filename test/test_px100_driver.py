@@ -24,13 +24,16 @@ from myoe_px100_driver.px100_node import Px100Node
 RATE, STEPS = 20.0, 15
 TARGET = np.array([0.3, -0.3, 0.7, 0.8, 0.2])
 SLEEP = [0.0, -1.88, 1.5, 0.8, 0.0]  # where the emulated arm starts
+# The emulator is a thread of this process: on a loaded machine it can miss the default 34 ms
+# reply window (as in test_px100_arm.py)
+LATENCY_MS = 50.0
 
 
 def driver(ros, **overrides) -> Px100Node:
     """The driver on its emulator; resets stay at the start pose unless a test moves."""
     values = {"emulate": True, "control_rate_hz": RATE, "max_episode_steps": STEPS,
               "reset_speed_rad_s": 4.0, "diagnostics_period_s": 0.2, "reset_pose": SLEEP,
-              **overrides}
+              "latency_timer_ms": LATENCY_MS, **overrides}
     node = Px100Node(context=ros.context,
                      parameter_overrides=[Parameter(k, value=v) for k, v in values.items()])
     return ros.add(node)
@@ -196,8 +199,8 @@ def test_reboot_clears_a_hardware_error(ros):
     operator = ros.node("operator")
     with node.emulator.lock:
         node.emulator.servos[2].fail(5)
-    node.backend._check_hardware_errors()
-    assert node.backend.health()[0] == "error"
+    ros.spin_until(lambda: node.backend.health()[0] == "error", 3,
+                   "the alert in the cyclic read")
     answer = ros.call(operator.create_client(RebootServo, "reboot_servo"),
                       RebootServo.Request(servo_id=2))
     assert answer.success, answer.message

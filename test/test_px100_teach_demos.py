@@ -5,6 +5,7 @@ the next observed joint position, and the episodes come out as expert episodes."
 import numpy as np
 from myoe_msgs.srv import Reset
 from rclpy.parameter import Parameter
+from test_px100_driver import LATENCY_MS
 
 from myoe_agent.bags import converter
 from myoe_agent.nodes.record_demo import RecordDemoNode
@@ -17,7 +18,8 @@ def test_teach_mode_demos_record_and_convert(ros, tmp_path):
     driver = ros.add(Px100Node(context=ros.context, parameter_overrides=[
         Parameter("emulate", value=True), Parameter("mode", value="teach"),
         Parameter("control_rate_hz", value=20.0), Parameter("max_episode_steps", value=STEPS),
-        Parameter("reset_pose", value=[0.0, -1.88, 1.5, 0.8, 0.0])]))
+        Parameter("reset_pose", value=[0.0, -1.88, 1.5, 0.8, 0.0]),
+        Parameter("latency_timer_ms", value=LATENCY_MS)]))
     recorder = ros.add(RecordDemoNode(context=ros.context, parameter_overrides=[
         Parameter("output", value=str(tmp_path / "demos")), Parameter("max_episodes", value=2),
         Parameter("action_topic", value="demo_action"), Parameter("close_delay_s", value=0.3)]))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from myoe_agent.hardware.backend import JointReading
-from myoe_agent.hardware.motion import RecoveredActions, move_to
+from myoe_agent.hardware.motion import RecoveredActions, joints_off, move_to
 from myoe_agent.hardware.safety import (
     ActionGate,
     JointLimits,
@@ -157,11 +157,19 @@ def test_move_to_goes_at_the_safe_speed_and_arrives():
     np.testing.assert_allclose(arm.position, pose)
 
 
+def test_joints_off_names_every_joint_off_farthest_first():
+    names = ("a", "b", "c")
+    assert joints_off(names, np.array([0.2, -0.5, 0.001]), 0.01) == \
+        "b is -0.500 rad away, a +0.200"
+    assert joints_off(names, np.zeros(3), 0.01) == "every joint within the tolerance"
+
+
 def test_move_to_reports_a_blocked_joint_and_obeys_stop():
     arm, limiter = FakeArm([0.0, 0.0, 0.0], stuck=True), SafetyLimiter(LIMITS, 0.01)
     error = move_to(arm, limiter, np.array([0.0, 0.5, 0.0]), speed=1.0, tolerance=0.01,
                     timeout=0.05, stop=threading.Event())
     assert "b is +0.500 rad away" in error
+    np.testing.assert_array_equal(arm.sent[-1], arm.position)  # told to hold where it is
     stop = threading.Event()
     stop.set()
     assert "stopped" in move_to(arm, limiter, np.zeros(3) + 0.1, speed=1.0, tolerance=0.01,

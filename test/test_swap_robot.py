@@ -38,16 +38,16 @@ DRIVER_BRINGUP = {
 EXECUTABLES = {"px100": "px100_driver", "7bot": "sevenbot_driver"}
 
 STEPS, RATE = 10, 20.0
-# The episodes checked. The actor runs one more: it exits right after its last episode without
-# waiting for that episode's result and insert to be delivered, so those two can be lost.
-EPISODES = 8
+# The episodes checked, per robot. The actor runs one more: it exits right after its last
+# episode without waiting for that episode's result and insert to be delivered, so those two
+# can be lost. The PX100 runs at its bringup's (the paper's) 1 Hz: 5 episodes take ~70 s.
+EPISODES = {"px100": 5, "7bot": 8}
 REACH_TARGET = [0.0, 0.3, 0.3, 0.0, 0.0, 0.0]  # sevenbot.yaml's reset pose: reached at step 1
 REACH_TOLERANCE = 0.0873  # the shipped tolerance_rad (5 degrees)
 
 # The settings of this run: the same `--set`s on the simulation's graph and on the robot's.
 RUN = {
     "agent.preset": "tiny",
-    "actor.parameters.max_episodes": EPISODES + 1,
     "actor.parameters.eval_interval": 0,
     "actor.parameters.eval_episodes": 1,
     "replay_server.parameters.demo_paths": [],
@@ -58,10 +58,10 @@ RUN = {
     "learner.parameters.checkpoint_every_s": 3600.0,
     "learner.parameters.tensorboard": False,
 }
-# ... and the robot node's: the emulated arm, short episodes at a fast rate, quick resets.
+# ... and the robot node's: the emulated arm, short episodes, quick resets; the 7Bot at a fast
+# rate, the PX100 at the shipped block-picking rate (where its gripper used to oscillate).
 ROBOT = {
-    "px100": {"emulate": True, "control_rate_hz": RATE, "max_episode_steps": STEPS,
-              "reset_speed_rad_s": 3.0},
+    "px100": {"emulate": True, "max_episode_steps": STEPS, "reset_speed_rad_s": 3.0},
     # The target is the reset pose and the episode goes on after success, so every episode
     # succeeds at step 1 and success then follows the joint angles, step by step.
     "7bot": {"emulate": True, "control_rate_hz": RATE, "max_episode_steps": STEPS,
@@ -78,13 +78,14 @@ def with_sets(path: Path, run_dir: Path, sets: dict) -> dict:
     return config
 
 
-def sim_config(run_dir: Path) -> dict:
-    return with_sets(SIM_BRINGUP, run_dir, RUN)
+def sim_config(run_dir: Path, episodes: int) -> dict:
+    return with_sets(SIM_BRINGUP, run_dir, {**RUN, "actor.parameters.max_episodes": episodes + 1})
 
 
 def robot_config(driver: str, run_dir: Path) -> dict:
     robot = {f"robot.parameters.{k}": v for k, v in ROBOT[driver].items()}
-    return with_sets(DRIVER_BRINGUP[driver], run_dir, {**RUN, **robot})
+    episodes = {"actor.parameters.max_episodes": EPISODES[driver] + 1}
+    return with_sets(DRIVER_BRINGUP[driver], run_dir, {**RUN, **episodes, **robot})
 
 
 def planned(config: dict) -> dict[str, dict]:
@@ -104,7 +105,8 @@ def planned(config: dict) -> dict[str, dict]:
 
 @pytest.mark.parametrize("driver", sorted(DRIVER_BRINGUP))
 def test_only_the_robot_node_differs_from_the_simulation(driver, tmp_path):
-    sim, real = planned(sim_config(tmp_path)), planned(robot_config(driver, tmp_path))
+    sim = planned(sim_config(tmp_path, EPISODES[driver]))
+    real = planned(robot_config(driver, tmp_path))
     assert list(real) == list(sim) == ["replay_server", "learner", "a0/robot", "a0/actor"]
     for name in ("replay_server", "learner", "a0/actor"):
         assert real[name] == sim[name], f"{name} differs between the simulation and {driver}"
@@ -139,7 +141,7 @@ def logs(log_dir: Path) -> str:
                      for p in sorted(log_dir.glob("*.log")))
 
 
-def run_graph(ros, watcher: Watcher, config: dict, log_dir: Path,
+def run_graph(ros, watcher: Watcher, config: dict, log_dir: Path, episodes: int,
               timeout: float = 90.0) -> dict[str, float]:
     """Start the graph, wait until the actor has run its episodes and the replay server holds
     them all; the replay server's stats at that point. The graph is stopped in any case."""
@@ -154,16 +156,16 @@ def run_graph(ros, watcher: Watcher, config: dict, log_dir: Path,
                 pytest.fail(f"{dead.name} exited with {dead.process.returncode}:\n"
                             f"{logs(log_dir)}", pytrace=False)
             if time.monotonic() > end:
-                pytest.fail(f"the actor did not finish {EPISODES} episodes in {timeout:.0f} s "
+                pytest.fail(f"the actor did not finish {episodes} episodes in {timeout:.0f} s "
                             f"({len(watcher.results)} results):\n{logs(log_dir)}",
                             pytrace=False)
             ros.executor.spin_once(timeout_sec=0.05)
         end = time.monotonic() + 5.0
-        while len(watcher.results) < EPISODES:  # the last result may be lost (see EPISODES)
+        while len(watcher.results) < episodes:  # the last result may be lost (see EPISODES)
             if time.monotonic() > end:
                 pytest.fail("the episode results of the actor's episodes "
                             f"{[r.train_episodes for r in watcher.results]} arrived, "
-                            f"{EPISODES} expected:\n{logs(log_dir)}", pytrace=False)
+                            f"{episodes} expected:\n{logs(log_dir)}", pytrace=False)
             ros.executor.spin_once(timeout_sec=0.05)
         ros.spin_for(0.5)  # the actor's last insert may still be on its way
         stats.update(watcher.replay_stats())
@@ -184,14 +186,14 @@ def stored_episodes(run_dir: Path) -> dict[int, dict[str, np.ndarray]]:
     return episodes
 
 
-def check_common(watcher: Watcher, stats: dict[str, float], stored: dict) -> list:
+def check_common(watcher: Watcher, stats: dict[str, float], stored: dict, episodes: int) -> list:
     """Whole episodes from the actor to the replay server, and weights back to the actor; the
     results of the counted episodes."""
     arrived = [r.train_episodes for r in watcher.results]
-    assert arrived in (list(range(1, EPISODES + 1)), list(range(1, EPISODES + 2))), arrived
-    results = watcher.results[:EPISODES]
+    assert arrived in (list(range(1, episodes + 1)), list(range(1, episodes + 2))), arrived
+    results = watcher.results[:episodes]
     assert all(r.mode == "train" for r in watcher.results)
-    assert len(stored) in (EPISODES, EPISODES + 1)
+    assert len(stored) in (episodes, episodes + 1)
     assert {r.episode_id for r in results} <= set(stored)
     for episode in stored.values():
         length = len(episode["reward"])
@@ -229,9 +231,11 @@ def test_px100_block_picking_on_the_emulator(ros, tmp_path):
             pressed["episode_id"] = obs.episode_id
 
     watcher.node.create_subscription(Observation, "/a0/observation", press_once, qos.STEPS)
-    stats = run_graph(ros, watcher, robot_config("px100", tmp_path / "run"), tmp_path / "logs")
+    config = robot_config("px100", tmp_path / "run")
+    assert config["robot"]["parameters"]["control_rate_hz"] == 1.0  # the shipped rate
+    stats = run_graph(ros, watcher, config, tmp_path / "logs", EPISODES["px100"], timeout=240.0)
     stored = stored_episodes(tmp_path / "run")
-    results = check_common(watcher, stats, stored)
+    results = check_common(watcher, stats, stored, EPISODES["px100"])
 
     assert pressed, "no observation reached the test"
     successes = [r for r in results if r.success]
@@ -245,13 +249,16 @@ def test_px100_block_picking_on_the_emulator(ros, tmp_path):
         if result is not successes[0]:
             assert result.length == STEPS and result.episode_return == -STEPS
             assert stored[result.episode_id]["state"].shape == (STEPS + 1, 10)
+    gripper = np.concatenate([e["state"][:, 4] for e in stored.values()])
+    assert np.abs(gripper).max() <= 0.72, "the gripper left its limits (+-0.70 rad)"
 
 
 def test_7bot_reach_on_the_emulator(ros, tmp_path):
     watcher = Watcher(ros)
-    stats = run_graph(ros, watcher, robot_config("7bot", tmp_path / "run"), tmp_path / "logs")
+    stats = run_graph(ros, watcher, robot_config("7bot", tmp_path / "run"), tmp_path / "logs",
+                      EPISODES["7bot"])
     stored = stored_episodes(tmp_path / "run")
-    results = check_common(watcher, stats, stored)
+    results = check_common(watcher, stats, stored, EPISODES["7bot"])
 
     for result in results:
         assert result.length == STEPS and result.success

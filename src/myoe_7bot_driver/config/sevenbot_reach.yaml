@@ -27,6 +27,7 @@
     teach_lookahead_steps: 1
     teach_action_topic: demo_action
     shutdown_mode: hold         # hold | sleep (sleep pose, then forceless) | torque_off
+    reboot_on_reset: false      # no effect: the 7Bot reports no servo hardware errors
     max_consecutive_errors: 5
     camera_device: ""
     camera_name: front

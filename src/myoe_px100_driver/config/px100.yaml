@@ -24,11 +24,21 @@ profile:
   velocity_rad_s: 2.0        # Profile Velocity (112), capped by each joint's max_velocity
   acceleration_rad_s2: 10.0  # Profile Acceleration (108)
 
+# The gripper squeezes a block with at most pwm_limit in either mode.
+#   position: the servo's own position loop (1 kHz inside the servo) with its PWM Limit (36)
+#     set to pwm_limit: it settles at any control rate. The shipped mode.
+#   pwm: the driver's P controller sets Goal PWM once per control tick; its gain is
+#     pwm_per_rad, but at most what closes pwm_settle_fraction of the error in one control
+#     period at the servo's no-load speed, so a PWM held for a whole period (1 s at the
+#     paper's 1 Hz) cannot overshoot; Goal PWM is 0 within pwm_deadband_rad of the target.
+# pwm_limit is also capped at the PWM that moves the gripper at its max_velocity unloaded.
 gripper:
   joint: gripper
-  mode: pwm                  # pwm (squeezes with at most pwm_limit) or position
+  mode: position             # position or pwm
   pwm_limit: 350             # of 885 (100 % duty): the grip strength
-  pwm_per_rad: 600.0         # PWM per radian of position error (a P controller)
+  pwm_per_rad: 600.0         # pwm mode: the largest gain (PWM per radian of position error)
+  pwm_settle_fraction: 0.5   # pwm mode: at most this share of the error closed per period
+  pwm_deadband_rad: 0.01     # pwm mode: Goal PWM 0 this close to the target
 
 poses:
   sleep: [0.0, -1.88, 1.50, 0.80, 0.0]  # folded on its rest; torque can go off here

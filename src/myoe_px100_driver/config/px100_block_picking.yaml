@@ -7,6 +7,8 @@
     port: ""                    # empty: px100.yaml's (/dev/ttyDXL)
     baud_rate: 0                # 0: px100.yaml's (1000000)
     serial_retries: 3           # retries of a failed bus transaction
+    latency_timer_ms: 16.0      # the U2D2's USB latency timer: a reply is awaited 2x this + 2 ms
+                                # (at least 50 ms with emulate: the emulator is a thread here)
     emulate: false              # true: an emulated servo bus in this process, no arm needed
     mode: control               # control, or teach (torque off, recovered actions on demo_action)
     task: block_picking
@@ -21,7 +23,9 @@
     reset_timeout_s: 20.0
     teach_lookahead_steps: 1    # teach: action of step t = position observed at t + 1
     teach_action_topic: demo_action
-    shutdown_mode: sleep        # hold | sleep (sleep pose, then torque off) | torque_off
+    shutdown_mode: sleep        # hold | sleep (sleep pose, then torque off; not reached: torque
+                                # stays on) | torque_off
+    reboot_on_reset: false      # true: a reset reboots a servo with a hardware error (overload)
     max_consecutive_errors: 5
     camera_device: ""           # e.g. /dev/video0 to put a camera image in every observation
     camera_name: front

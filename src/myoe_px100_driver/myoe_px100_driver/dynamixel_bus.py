@@ -49,21 +49,67 @@ class StuffingPacketHandler(p2.Protocol2PacketHandler):
         return sdk.COMM_SUCCESS
 
 
+class _PortHandler(sdk.PortHandler):
+    """dynamixel-sdk's port with the reply timeout's latency term as a setting: the SDK waits
+    2 x its module-wide LATENCY_TIMER (16 ms, an FTDI adapter's default) + 2 ms + the bytes'
+    time. A longer latency suits an adapter left at a slow timer or an emulator on a busy CPU."""
+
+    def __init__(self, port: str, latency_ms: float) -> None:
+        super().__init__(port)
+        self.latency_ms = float(latency_ms)
+
+    def setPacketTimeout(self, packet_length):  # noqa: N802 (the SDK's name)
+        self.packet_start_time = self.getCurrentTime()
+        self.packet_timeout = (self.tx_time_per_byte * packet_length + self.latency_ms * 2.0
+                               + 2.0)
+
+
+class _StatusKeepingSyncRead(sdk.GroupSyncRead):
+    """The SDK's group sync read, keeping each servo's status error byte (the SDK drops it):
+    its alert bit says the servo has a hardware error, so the cyclic read reports one at no
+    extra bus cost."""
+
+    def rxPacket(self):  # noqa: N802 (the SDK's name)
+        self.last_result = False
+        self.errors: dict[int, int] = {}
+        if not self.data_dict:
+            return sdk.COMM_NOT_AVAILABLE
+        for dxl_id in self.data_dict:
+            self.data_dict[dxl_id], result, error = self.ph.readRx(self.port, dxl_id,
+                                                                   self.data_length)
+            if result != sdk.COMM_SUCCESS:
+                return result
+            self.errors[dxl_id] = error
+        self.last_result = True
+        return sdk.COMM_SUCCESS
+
+
+def _tally(failures: list[str]) -> str:
+    """Each distinct failure of the tries once, first seen first, with its count when > 1: a
+    corrupted reply and a late one are different faults and the user should see both."""
+    counts = {text: failures.count(text) for text in dict.fromkeys(failures)}
+    return "; ".join(text if n == 1 else f"{text} (x{n})" for text, n in counts.items())
+
+
 class DynamixelBus:
     """One serial port with servos on it. Methods raise DynamixelError."""
 
     def __init__(self, port: str, baud_rate: int = 1_000_000, retries: int = 3,
-                 packet_handler: p2.Protocol2PacketHandler | None = None) -> None:
+                 packet_handler: p2.Protocol2PacketHandler | None = None,
+                 latency_ms: float = 16.0) -> None:
         if retries < 0:
             raise ValueError(f"retries must not be negative, got {retries}")
+        if latency_ms <= 0:
+            raise ValueError(f"latency_ms must be positive, got {latency_ms}")
         self.port_name, self.baud_rate, self.retries = port, int(baud_rate), retries
-        self.port = sdk.PortHandler(port)
+        self.port = _PortHandler(port, latency_ms)
         self.ph = packet_handler or StuffingPacketHandler()
         self.lock = threading.RLock()
         self.stats = {"transactions": 0, "retries": 0, "errors": 0, "hardware_alerts": 0}
         self.alerts: set[int] = set()  # servos whose status carries the hardware-error bit
         self.low_latency = False
         self.on_retry = None
+        self.names: dict[int, str] = {}  # servo ID -> joint, for messages
 
     def open(self) -> None:
         if self.port.getCFlagBaud(self.baud_rate) <= 0:
@@ -92,6 +138,7 @@ class DynamixelBus:
     def _run(self, what: str, servo_id: int | None, call):
         """Run `call()` -> (value, comm result, status error) with retries."""
         with self.lock:
+            failures: list[str] = []
             for attempt in range(self.retries + 1):
                 self.stats["transactions"] += 1
                 try:
@@ -105,22 +152,27 @@ class DynamixelBus:
                     self._note_status(servo_id, error, what)
                     return value
                 text = self.ph.getTxRxResult(result)
+                failures.append(text)
                 if attempt < self.retries:
                     self.stats["retries"] += 1
                     if self.on_retry is not None:
                         self.on_retry(f"{what}: {text} (servo {servo_id}); retry {attempt + 1}"
                                       f"/{self.retries}")
             self.stats["errors"] += 1
-            raise DynamixelError(f"{what}: {text} after {self.retries + 1} tries", servo_id)
+            raise DynamixelError(f"{what}: {_tally(failures)} after {self.retries + 1} tries",
+                                 servo_id)
 
-    def _note_status(self, servo_id: int | None, error: int, what: str) -> None:
-        if servo_id is None:
-            return
+    def _note_alert(self, servo_id: int, error: int) -> None:
         if error & p2.ERRBIT_ALERT:
             self.stats["hardware_alerts"] += 1
             self.alerts.add(servo_id)
         elif servo_id in self.alerts and error == 0:
             self.alerts.discard(servo_id)
+
+    def _note_status(self, servo_id: int | None, error: int, what: str) -> None:
+        if servo_id is None:
+            return
+        self._note_alert(servo_id, error)
         if error & ~p2.ERRBIT_ALERT:
             self.stats["errors"] += 1
             alert = " (and it flags a hardware error)" if error & p2.ERRBIT_ALERT else ""
@@ -163,7 +215,7 @@ class DynamixelBus:
 
     def sync_read(self, address: int, size: int, servo_ids: list[int]) -> dict[int, bytes]:
         """One group sync read; on failure the servos that do not answer a ping are named."""
-        group = sdk.GroupSyncRead(self.port, self.ph, address, size)
+        group = _StatusKeepingSyncRead(self.port, self.ph, address, size)
         for servo_id in servo_ids:
             group.addParam(servo_id)
 
@@ -174,15 +226,20 @@ class DynamixelBus:
             return data, result, 0
 
         try:
-            return self._run(f"sync read of {size} bytes at {address}", None, call)
+            data = self._run(f"sync read of {size} bytes at {address}", None, call)
         except DynamixelError as err:
             if err.link_lost:
                 raise
             absent = self.missing(servo_ids)
             if absent:
-                raise DynamixelError(f"servo(s) {absent} do not answer ({CAUSES})",
+                named = ", ".join(f"{self.names[i]} (ID {i})" if i in self.names else str(i)
+                                  for i in absent)
+                raise DynamixelError(f"servo(s) {absent} do not answer: {named} ({CAUSES})",
                                      absent[0]) from None
             raise
+        for servo_id, error in group.errors.items():  # only the alert bit: the data came
+            self._note_alert(servo_id, error)
+        return data
 
     def sync_write(self, address: int, size: int, values: dict[int, int]) -> None:
         group = sdk.GroupSyncWrite(self.port, self.ph, address, size)

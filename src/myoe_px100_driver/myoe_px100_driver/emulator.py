@@ -3,8 +3,9 @@ joint dynamics, and real status packets (CRC, stuffing), so the driver talks to 
 as to a U2D2 with the PincherX-100's servos.
 
 For tests it can drop a servo (it stops answering), corrupt the checksum of its next replies,
-raise a servo hardware error (torque off, alert bit until a reboot), let a "hand" move a servo
-with torque off (teaching), and hang up the pseudo-terminal mid-run.
+raise a servo hardware error (torque off, alert bit until a reboot), block a joint where it is
+(an obstacle), let a "hand" move a servo with torque off (teaching), run on a clock the test
+advances (simulated time: `clock=`), and hang up the pseudo-terminal mid-run.
 
   ./myoe run myoe_px100_driver px100_emulator [--ids 1 2 3 4 5]   prints the port to use
 """
@@ -20,11 +21,29 @@ import sys
 import threading
 import time
 import tty
+from collections.abc import Callable
 
 from myoe_px100_driver import dynamixel_protocol as dxl
 from myoe_px100_driver import xl430
 
 DEFAULT_IDS = (1, 2, 3, 4, 5)
+
+
+class SimulatedClock:
+    """A clock that stands still until `advance` is called: the emulator's joints then move by
+    exactly that time, however late the test's thread runs."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+        self._lock = threading.Lock()
+
+    def __call__(self) -> float:
+        with self._lock:
+            return self.now
+
+    def advance(self, seconds: float) -> None:
+        with self._lock:
+            self.now += seconds
 
 
 class EmulatedServo:
@@ -50,6 +69,9 @@ class EmulatedServo:
                 (xl430.STATUS_RETURN_LEVEL, 1, 2), (xl430.PRESENT_INPUT_VOLTAGE, 2, 120),
                 (xl430.PRESENT_TEMPERATURE, 1, 32)):
             self.set(addr, size, value)
+        # as on the servo, Goal PWM starts at the PWM Limit: torque on in PWM mode before the
+        # goal is written drives the servo at its limit
+        self.set(xl430.GOAL_PWM, 2, self.get(xl430.PWM_LIMIT, 2))
         self.set(xl430.GOAL_POSITION, 4, int(xl430.rad_to_ticks(self.position)))
         self._update_present()
 
@@ -99,6 +121,7 @@ class EmulatedServo:
         self.table[:] = bytes(xl430.TABLE_SIZE)
         self._defaults(servo_id)
         self.table[:xl430.EEPROM_END] = eeprom
+        self.set(xl430.GOAL_PWM, 2, self.get(xl430.PWM_LIMIT, 2))
 
     def fail(self, bit: int) -> None:
         """A hardware error (e.g. bit 5, overload): torque off, alert until reboot."""
@@ -121,6 +144,9 @@ class EmulatedServo:
             goal = float(xl430.ticks_to_rad(self.get(xl430.GOAL_POSITION, 4, signed=True)))
             profile = self.get(xl430.PROFILE_VELOCITY, 4)
             vmax = (profile or self.get(xl430.VELOCITY_LIMIT, 4)) * xl430.VELOCITY_UNIT
+            # the PWM Limit caps the motor's output in every mode: at most that share of the
+            # no-load speed (and of the stall torque)
+            vmax = min(vmax, self.get(xl430.PWM_LIMIT, 2) / xl430.PWM_MAX * xl430.NO_LOAD_SPEED)
             move = (goal - self.position) * (1.0 - math.exp(-dt / self.tau))  # first order
             self.position += max(-vmax * dt, min(vmax * dt, move))
         self.position = max(self.stops[0], min(self.stops[1], self.position))
@@ -146,7 +172,9 @@ class DynamixelBusEmulator:
 
     def __init__(self, positions: dict[int, float] | None = None, time_constant_s: float = 0.05,
                  stops: dict[int, tuple[float, float]] | None = None,
-                 period_s: float = 0.002) -> None:
+                 period_s: float = 0.002, clock: Callable[[], float] = time.monotonic) -> None:
+        """`clock` (seconds) drives the joints' motion: the default is real time; a test may
+        pass a simulated clock (`SimulatedClock`) and advance it between bus transactions."""
         positions = positions if positions is not None else {i: 0.0 for i in DEFAULT_IDS}
         stops = stops or {}
         self.servos = {i: EmulatedServo(i, p, time_constant_s, stops.get(i, (-math.pi, math.pi)))
@@ -156,6 +184,7 @@ class DynamixelBusEmulator:
         self.parser = dxl.PacketParser(keep_faulty=True)
         self.packets = 0
         self.period_s = period_s
+        self.clock = clock
         self.lock = threading.Lock()
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)
@@ -169,6 +198,12 @@ class DynamixelBusEmulator:
     def drop(self, servo_id: int) -> None:
         """The servo stops answering (unplugged, unpowered, wrong ID)."""
         self.missing.add(servo_id)
+
+    def block(self, servo_id: int) -> None:
+        """An obstacle holds the joint where it is: it moves no more, whatever its goal."""
+        with self.lock:
+            servo = self.servos[servo_id]
+            servo.stops = (servo.position, servo.position)
 
     def corrupt(self, replies: int = 1) -> None:
         """The next `replies` status packets carry a wrong checksum."""
@@ -190,18 +225,19 @@ class DynamixelBusEmulator:
     # --- the bus -----------------------------------------------------------------------------
 
     def _run(self) -> None:
-        last = time.monotonic()
+        last = self.clock()
         while not self._stop.is_set():
             try:
                 ready, _, _ = select.select([self._master], [], [], self.period_s)
                 data = os.read(self._master, 4096) if ready else b""
             except (OSError, ValueError):
                 return
-            now = time.monotonic()
+            now = self.clock()
             with self.lock:
-                for servo in self.servos.values():
-                    servo.step(now - last)
-                last = now
+                if now > last:  # a simulated clock may stand still
+                    for servo in self.servos.values():
+                        servo.step(now - last)
+                    last = now
                 replies = [self._answer(p) for p in self.parser.feed(data)] if data else []
             out = b"".join(r for r in replies if r)
             if out:

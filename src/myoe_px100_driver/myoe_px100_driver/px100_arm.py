@@ -1,11 +1,15 @@
 """The PincherX-100 as a `RobotBackend`: five XL430 servos (waist, shoulder, elbow, wrist_angle,
 gripper) on one Dynamixel bus. The arm joints run in position mode with a velocity and
-acceleration profile; the gripper runs in PWM mode (its position target becomes a bounded PWM,
-so it squeezes a block with at most `pwm_limit`) or in position mode. ROS-free.
+acceleration profile. The gripper runs in position mode with its PWM Limit set to `pwm_limit`
+(the servo closes the loop itself, so it settles at any control rate, and squeezes a block with
+at most that PWM), or in PWM mode, where its position target becomes a PWM whose gain is scaled
+by the control period (`gripper_pwm`). A servo's hardware error (overload, overheating,
+voltage) shows as the alert bit of its status in the cyclic sync read. ROS-free.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -16,14 +20,31 @@ from myoe_px100_driver import xl430
 from myoe_px100_driver.dynamixel_bus import CAUSES, DynamixelBus, DynamixelError
 
 GRIPPER_MODES = ("pwm", "position")
+RAD_S_PER_PWM = xl430.NO_LOAD_SPEED / xl430.PWM_MAX  # an unloaded XL430's speed per PWM unit
+
+
+def gripper_pwm(error: float, period_s: float, gain: float, limit: float,
+                settle_fraction: float = 0.5, deadband: float = 0.01) -> int:
+    """The PWM for a gripper `error` rad from its target, held for one control period.
+
+    The gain is at most `gain` PWM/rad, and at most what closes `settle_fraction` of the error
+    within `period_s` at the servo's unloaded speed: a PWM held for a whole period then never
+    carries the gripper past its target, at any rate (at 1 Hz the fixed 600 PWM/rad of before
+    moved it ~4 rad per tick and it banged between its stops). Saturates at +-`limit`; 0
+    within `deadband` of the target.
+    """
+    if abs(error) <= deadband:
+        return 0
+    gain = min(gain, settle_fraction / (RAD_S_PER_PWM * period_s))
+    return int(round(max(-limit, min(limit, gain * error))))
 
 
 class Px100Arm(RobotBackend):
     """Open with `connect()`; every method raises DynamixelError (a SerialFault)."""
 
     def __init__(self, config: dict[str, Any], port: str, baud_rate: int, retries: int = 3,
-                 profile_velocity: float | None = None, error_check_period_s: float = 1.0,
-                 bus: DynamixelBus | None = None) -> None:
+                 profile_velocity: float | None = None, bus: DynamixelBus | None = None,
+                 latency_ms: float = 16.0, control_period_s: float = 0.1) -> None:
         self.config = config
         self.limits = config["limits"]
         self.port = port
@@ -36,16 +57,30 @@ class Px100Arm(RobotBackend):
             raise ValueError(f"gripper mode must be one of {GRIPPER_MODES} (the XL430 has no "
                              f"current mode), got {self.gripper_mode!r}")
         self.pwm_limit = int(gripper.get("pwm_limit", 350))
+        if not 0 < self.pwm_limit <= xl430.PWM_MAX:
+            raise ValueError(f"gripper pwm_limit must be in (0, {xl430.PWM_MAX}], got "
+                             f"{self.pwm_limit}")
         self.pwm_gain = float(gripper.get("pwm_per_rad", 600.0))
+        self.pwm_settle_fraction = float(gripper.get("pwm_settle_fraction", 0.5))
+        self.pwm_deadband = float(gripper.get("pwm_deadband_rad", 0.01))
+        if not 0 < self.pwm_settle_fraction <= 1:
+            raise ValueError(f"gripper pwm_settle_fraction must be in (0, 1], got "
+                             f"{self.pwm_settle_fraction}")
+        if not control_period_s > 0:
+            raise ValueError(f"control_period_s must be positive, got {control_period_s}")
+        self.control_period_s = float(control_period_s)
+        if self.gripper is not None:  # the safety layer's speed limit, in PWM
+            vmax = self.limits.max_velocity[self.gripper]
+            if math.isfinite(vmax):
+                self.pwm_limit = min(self.pwm_limit, max(1, int(vmax / RAD_S_PER_PWM)))
         profile = config.get("profile", {})
         self.profile_velocity = float(profile_velocity or profile.get("velocity_rad_s", 2.0))
         self.profile_acceleration = float(profile.get("acceleration_rad_s2", 10.0))
-        self.bus = bus or DynamixelBus(port, baud_rate, retries)
+        self.bus = bus or DynamixelBus(port, baud_rate, retries, latency_ms=latency_ms)
+        self.bus.names = dict(self.id_names)
         self.stats = self.bus.stats
         self.models: dict[int, int] = {}
         self.hardware_errors: dict[int, list[str]] = {}
-        self.error_check_period_s = error_check_period_s
-        self._next_error_check = 0.0
         self._position = np.zeros(self.limits.size)
         self.torque_on = False
 
@@ -75,13 +110,16 @@ class Px100Arm(RobotBackend):
         self.set_torque(True)
 
     def configure(self, servo_id: int) -> None:
-        """Operating mode (needs torque off) and motion profile of one servo."""
+        """Operating mode and the gripper's PWM Limit (EEPROM: torque off, written only when
+        they differ) and the motion profile of one servo."""
         self.bus.write(servo_id, xl430.TORQUE_ENABLE, 1, 0)
         k = self.ids.index(servo_id)
         pwm = k == self.gripper and self.gripper_mode == "pwm"
         mode = xl430.MODE_PWM if pwm else xl430.MODE_POSITION
         if self.bus.read(servo_id, xl430.OPERATING_MODE, 1) != mode:
             self.bus.write(servo_id, xl430.OPERATING_MODE, 1, mode)
+        if k == self.gripper and self.bus.read(servo_id, xl430.PWM_LIMIT, 2) != self.pwm_limit:
+            self.bus.write(servo_id, xl430.PWM_LIMIT, 2, self.pwm_limit)  # the grip strength
         if not pwm:
             velocity = max(1, round(min(self.profile_velocity, self.limits.max_velocity[k])
                                     / xl430.VELOCITY_UNIT))
@@ -98,7 +136,7 @@ class Px100Arm(RobotBackend):
                          xl430.signed(int.from_bytes(d[6:10], "little"), 4)]
                         for d in (data[i] for i in self.ids)], np.float64)
         self._position = xl430.ticks_to_rad(raw[:, 2])
-        if time.monotonic() >= self._next_error_check:
+        if self.bus.alerts != set(self.hardware_errors):
             self._check_hardware_errors()
         return JointReading(position=self._position.copy(),
                             velocity=raw[:, 1] * xl430.VELOCITY_UNIT,
@@ -110,8 +148,9 @@ class Px100Arm(RobotBackend):
         goals = {i: int(ticks[self.ids.index(i)]) for i in self.position_ids}
         self.bus.sync_write(xl430.GOAL_POSITION, 4, goals)
         if self.gripper is not None and self.gripper_mode == "pwm":
-            error = targets[self.gripper] - self._position[self.gripper]
-            pwm = int(np.clip(self.pwm_gain * error, -self.pwm_limit, self.pwm_limit))
+            pwm = gripper_pwm(targets[self.gripper] - self._position[self.gripper],
+                              self.control_period_s, self.pwm_gain, self.pwm_limit,
+                              self.pwm_settle_fraction, self.pwm_deadband)
             self.bus.sync_write(xl430.GOAL_PWM, 2, {self.ids[self.gripper]: pwm})
 
     def set_torque(self, enabled: bool) -> None:
@@ -138,7 +177,8 @@ class Px100Arm(RobotBackend):
 
     def reboot(self, servo_id: int) -> None:
         """Reboot one servo (clears a hardware error), restore its mode and profile, and give
-        it torque again if the arm had torque."""
+        it torque again if the arm had torque: holding where it is, its goal (Goal Position,
+        or Goal PWM 0 on a PWM gripper: after a reboot it is the PWM Limit) written first."""
         if servo_id not in self.ids:
             raise ValueError(f"servo ID {servo_id} is not one of this arm's {self.ids}")
         self.bus.reboot(servo_id)
@@ -153,20 +193,33 @@ class Px100Arm(RobotBackend):
         self.configure(servo_id)
         if self.torque_on:
             k = self.ids.index(servo_id)
-            present = self.bus.read(servo_id, xl430.PRESENT_POSITION, 4)
-            if k != self.gripper or self.gripper_mode != "pwm":
+            if k == self.gripper and self.gripper_mode == "pwm":
+                self.bus.write(servo_id, xl430.GOAL_PWM, 2, 0)
+            else:
+                present = self.bus.read(servo_id, xl430.PRESENT_POSITION, 4)
                 self.bus.write(servo_id, xl430.GOAL_POSITION, 4, present)
             self.bus.write(servo_id, xl430.TORQUE_ENABLE, 1, 1)
+        self.bus.alerts.discard(servo_id)  # the reboot cleared it; the next status tells
         self._check_hardware_errors()
 
     def _check_hardware_errors(self) -> None:
-        self._next_error_check = time.monotonic() + self.error_check_period_s
+        """Read the Hardware Error Status of the servos whose last status carried the alert
+        bit (none in a healthy arm: no bus time)."""
         errors = {}
-        for servo_id in self.ids:
+        for servo_id in sorted(self.bus.alerts):
             status = self.bus.read(servo_id, xl430.HARDWARE_ERROR_STATUS, 1)
             if status:
                 errors[servo_id] = xl430.hardware_errors(status) or [f"status {status}"]
         self.hardware_errors = errors
+
+    def servo_name(self, servo_id: int) -> str:
+        return self.name(servo_id)
+
+    def servo_faults(self) -> dict[int, str]:
+        return {i: f"{self.name(i)}: {', '.join(e)}" for i, e in self.hardware_errors.items()}
+
+    def recover(self, servo_id: int) -> None:
+        self.reboot(servo_id)
 
     def close(self) -> None:
         self.bus.close()

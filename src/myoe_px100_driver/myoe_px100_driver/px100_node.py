@@ -28,6 +28,8 @@ from myoe_px100_driver.emulator import DynamixelBusEmulator
 from myoe_px100_driver.pick_task import BlockPickingTask
 from myoe_px100_driver.px100_arm import Px100Arm
 
+EMULATED_LATENCY_MS = 50.0  # the reply window's latency term on the emulated bus, at least
+
 
 class Px100Node(HardwareNode):
     """The PincherX-100 driver node."""
@@ -50,16 +52,22 @@ class Px100Node(HardwareNode):
                                         "1000000)")
         self.retries = params.declare(self, "serial_retries", 3, "retries of a failed bus "
                                       "transaction before it counts as an error")
+        self.latency_ms = params.declare(self, "latency_timer_ms", 16.0, "the USB adapter's "
+                                         "latency timer: a reply is awaited 2x this + 2 ms")
         self.task_name = params.declare(self, "task", "block_picking", "task name in the spec")
 
     def open_backend(self) -> Px100Arm:
         port = self.port or self.config.get("port", "/dev/ttyDXL")
+        latency = self.latency_ms
         if self.p["emulate"]:
             self.emulator = self._start_emulator()
             port = self.emulator.port
+            # the emulator answers from a thread of this process, behind the executor's
+            latency = max(latency, EMULATED_LATENCY_MS)
         arm = Px100Arm(self.config, port, self.baud_rate or self.config.get("baud_rate",
                                                                              1_000_000),
-                       retries=self.retries)
+                       retries=self.retries, latency_ms=latency,
+                       control_period_s=self.period)
         arm.on_retry = self._log_retry
         arm.connect()
         return arm

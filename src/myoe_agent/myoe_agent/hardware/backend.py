@@ -73,6 +73,20 @@ class RobotBackend(abc.ABC):
         """Facts for diagnostics (model, firmware, port settings)."""
         return {"port": self.port}
 
+    def servo_name(self, servo_id: int) -> str:
+        """How log messages name a servo."""
+        return f"servo {servo_id}"
+
+    def servo_faults(self) -> dict[int, str]:
+        """Servos that report a hardware error of their own (overload, overheating, input
+        voltage; their torque is off), as of the last `read`: servo ID -> 'joint (ID n):
+        causes'. Empty on an arm that cannot tell."""
+        return {}
+
+    def recover(self, servo_id: int) -> None:
+        """Clear a servo's hardware error (a reboot) and hold it where it is."""
+        raise NotImplementedError(f"this arm cannot recover servo {servo_id} by itself")
+
     def health(self) -> tuple[str, str]:
         """("ok" | "warn" | "error", message) about the arm itself, e.g. a servo's overload."""
         return "ok", ""

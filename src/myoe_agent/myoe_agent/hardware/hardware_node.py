@@ -14,6 +14,12 @@ Every tick: read the joints; apply the newest action of this episode through the
 observation with the step advanced by one. Actions are absolute joint position targets in
 radians. The episode ends (is_last) at max_episode_steps, or on success (is_terminal).
 
+Failures are events, logged with the joints concerned: a refused or failed reset or sleep
+motion (the arm then holds the position measured when it gave up, never an older target); a
+servo's hardware error (the episode ends as a failure, the other joints hold, and the next
+reset is refused until the servo is recovered, or recovers it with reboot_on_reset:=true); a
+sleep pose not reached on shutdown (torque stays on, the arm holds).
+
 Teach mode (mode:=teach): torque off, a person moves the arm; the node publishes each
 observation and, on `demo_action` (parameter teach_action_topic), the recovered action of an
 earlier step: the joint position observed `teach_lookahead_steps` ticks later, as the position
@@ -83,6 +89,7 @@ class HardwareNode(SafetyServices, Node):
             "steps", "episodes", "rejected_actions", "stale_actions", "late_actions",
             "serial_errors")})
         self._errors_in_a_row = 0
+        self._servo_faults: dict[int, str] = {}
         self._rng = np.random.default_rng()
         self._lock = threading.RLock()  # episode state: ticks vs e-stop vs reset
         self._stop_motion = threading.Event()
@@ -151,6 +158,9 @@ class HardwareNode(SafetyServices, Node):
                                                                  self._now()))
             if self.phase in (Phase.TORQUE_OFF, Phase.FAULT):
                 return
+            faults = self.backend.servo_faults()
+            if faults != self._servo_faults:
+                self._on_servo_faults(faults)
             if not self.teach:
                 target = self.gate.command(reading.position, time.monotonic())
                 if not self._io(self.backend.write, target)[0]:
@@ -194,22 +204,41 @@ class HardwareNode(SafetyServices, Node):
             self._publish(self.pub_action, conversions.make_action(
                 target, episode_id=self.episode_id, step=step, stamp=self._now()))
 
+    def _on_servo_faults(self, faults: dict[int, str]) -> None:
+        """A servo reported a hardware error (its torque is off): log the joint and the cause,
+        end a running episode as a failure, hold the other joints where they are."""
+        for servo_id, what in faults.items():
+            if self._servo_faults.get(servo_id) != what:
+                self.get_logger().error(
+                    f"hardware error on {what}: its torque is off; the other joints hold "
+                    f"where they are; the next reset needs reboot_servo (servo_id {servo_id})"
+                    + (", which it does itself (reboot_on_reset)" if self.p["reboot_on_reset"]
+                       else ""))
+        for servo_id in set(self._servo_faults) - set(faults):
+            self.get_logger().info(f"hardware error cleared: {self._servo_faults[servo_id]}")
+        self._servo_faults = dict(faults)
+        if faults:
+            self._end_running_episode("hardware error: " + "; ".join(faults.values()),
+                                      failed=True)
+            self.gate.start(time.monotonic(), self.last_reading.position)
+        self.publish_diagnostics()
+
     def _finish(self) -> None:
         self.phase = Phase.DONE
         self.counts["episodes"] += 1
         self.gate.start(time.monotonic(), self.last_reading.position)
 
-    def _end_running_episode(self, why: str) -> None:
-        """Close a running episode with one more observation marked is_last (truncated)."""
+    def _end_running_episode(self, why: str, failed: bool = False) -> None:
+        """Close a running episode with one more observation marked is_last (truncated; not a
+        success when `failed`)."""
         with self._lock:
             if self.phase is not Phase.RUNNING:
                 return
             self.step += 1
             if self.teach:
                 self._publish_recovered_actions(self.last_reading, True)
-            self._publish_observation(self.last_reading,
-                                      success=bool(self.task.success(self.last_reading)),
-                                      last=True)
+            success = not failed and bool(self.task.success(self.last_reading))
+            self._publish_observation(self.last_reading, success=success, last=True)
             self._finish()
             self.get_logger().info(f"episode {self.episode_id} ended at step {self.step}: {why}")
 
@@ -248,8 +277,9 @@ class HardwareNode(SafetyServices, Node):
         return values
 
     def on_reset(self, request: Reset.Request, response: Reset.Response):
-        refusal = self._refusal()
+        refusal = self._refusal() or self._recover_servos()
         if refusal:
+            self.get_logger().error(f"reset refused: {refusal}")
             response.success, response.message = False, refusal
             return response
         self._end_running_episode("reset requested")
@@ -257,6 +287,7 @@ class HardwareNode(SafetyServices, Node):
             self._rng = np.random.default_rng(request.seed)
         error = self.move_to(self.reset_pose, "the reset pose")
         if error:
+            self.get_logger().error(f"reset failed: {error}; holding where the arm is")
             response.success, response.message = False, error
             return response
         with self._lock:
@@ -272,6 +303,30 @@ class HardwareNode(SafetyServices, Node):
             self.tmr_control.reset()
         response.success, response.message = True, f"episode {self.episode_id} started"
         return response
+
+    def _recover_servos(self) -> str:
+        """'' when no servo reports a hardware error (after rebooting them, with
+        reboot_on_reset), else why a reset must wait."""
+        faults = self.backend.servo_faults()
+        if faults and self.p["reboot_on_reset"]:
+            for servo_id, what in faults.items():
+                self.get_logger().warn(f"reset: rebooting {what} (reboot_on_reset)")
+                try:
+                    ok = self._io(self.backend.recover, servo_id)[0]
+                except (NotImplementedError, ValueError) as err:
+                    return f"{what}; it cannot be recovered: {err}"
+                if not ok:
+                    return f"rebooting {what} failed: {self.fault_message}"
+            with self._lock:
+                ok, reading = self._io(self.backend.read)
+            if ok:
+                self.last_reading = reading
+            faults = self.backend.servo_faults()
+        if not faults:
+            return ""
+        return ("hardware error on " + "; ".join(faults.values()) + ": its torque is off; call "
+                + ", ".join(f"reboot_servo (servo_id {i})" for i in faults)
+                + " first, or set reboot_on_reset:=true")
 
     # --- motion at safe speed ----------------------------------------------------------------
 
@@ -290,26 +345,30 @@ class HardwareNode(SafetyServices, Node):
             self.backend, self.gate.limiter, pose, speed=self.p["reset_speed_rad_s"],
             tolerance=self.p["reset_tolerance_rad"], timeout=self.p["reset_timeout_s"],
             stop=self._stop_motion, lock=self._lock, on_reading=seen))
-        if not ok:
-            return f"moving to {what} failed: {self.fault_message}"
-        if error:
-            return f"moving to {what}: {error}"
+        if not ok or error:  # hold what was measured last, never the target before the motion
+            self.gate.start(time.monotonic(), self.last_reading.position)
+            return f"moving to {what} failed: {self.fault_message}" if not ok \
+                else f"moving to {what}: {error}"
         self.gate.start(time.monotonic(), pose)
         return ""
 
     # --- shutdown ----------------------------------------------------------------------------
 
     def destroy_node(self) -> None:
-        """Clean stop: end the episode, hold, then what shutdown_mode says; close the port."""
+        """Clean stop: end the episode, hold, then what shutdown_mode says; close the port. A
+        sleep pose not reached leaves the torque on, holding where the arm is: off anywhere
+        else the PX100 falls (only torque_off, estop or torque_enable false turn it off)."""
         if getattr(self, "backend", None) is not None:
             self._end_running_episode("shutdown")
             mode = self.p["shutdown_mode"]
             if self.phase not in (Phase.FAULT, Phase.TORQUE_OFF) and not self.teach:
+                error = ""
                 if mode == "sleep":
                     error = self.move_to(robot_config.pose(self.config, "sleep"), "the sleep pose")
-                    if error:
-                        self.get_logger().error(f"shutdown: {error}")
-                if mode in ("sleep", "torque_off"):
+                if error:
+                    self.get_logger().error(f"shutdown: {error}; torque stays ON: the arm holds "
+                                            "where it is (shutdown_mode torque_off turns it off)")
+                elif mode in ("sleep", "torque_off"):
                     self._io(self.backend.set_torque, False)
             self.backend.close()
         if self.camera is not None:

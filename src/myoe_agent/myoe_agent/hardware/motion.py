@@ -20,7 +20,9 @@ def move_to(backend: RobotBackend, limiter: SafetyLimiter, pose: np.ndarray, *, 
             on_reading: Callable[[JointReading], None] | None = None) -> str:
     """Step towards `pose` at `speed` rad/s (capped by each joint's limit), one control period
     at a time, through the limiter. Returns '' once every joint is within `tolerance`, else why
-    not (timeout, `stop` set). SerialFault propagates."""
+    not (timeout, `stop` set): then the arm is already told to hold the position just
+    measured, and the answer names every joint that is off, with its distance. SerialFault
+    propagates."""
     lock = lock or threading.RLock()
     step = np.minimum(speed, limiter.limits.max_velocity) * limiter.period_s
     deadline = time.monotonic() + timeout
@@ -35,12 +37,25 @@ def move_to(backend: RobotBackend, limiter: SafetyLimiter, pose: np.ndarray, *, 
             if np.abs(error).max() <= tolerance:
                 return ""
             if time.monotonic() > deadline:
-                worst = int(np.abs(error).argmax())
-                return (f"not reached within {timeout:g} s: {limiter.limits.names[worst]} is "
-                        f"{error[worst]:+.3f} rad away (blocked, or the speed too low?)")
+                backend.write(reading.position)  # stop where it is, not at a stale target
+                return (f"not reached within {timeout:g} s: "
+                        f"{joints_off(limiter.limits.names, error, tolerance)} "
+                        "(blocked, or the speed too low?)")
             target, _ = limiter.enforce(pose, reading.position, step)
             backend.write(target)
         time.sleep(limiter.period_s)
+
+
+def joints_off(names: tuple[str, ...], error: np.ndarray, tolerance: float) -> str:
+    """'shoulder is +0.500 rad away, gripper -0.210': the joints farther than `tolerance`
+    from their target (`error` = target - position), the farthest first."""
+    off = sorted((k for k in range(len(names)) if abs(error[k]) > tolerance),
+                 key=lambda k: -abs(error[k]))
+    if not off:
+        return "every joint within the tolerance"
+    first, *rest = off
+    return ", ".join([f"{names[first]} is {error[first]:+.3f} rad away"]
+                     + [f"{names[k]} {error[k]:+.3f}" for k in rest])
 
 
 class RecoveredActions:

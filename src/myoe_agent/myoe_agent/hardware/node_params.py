@@ -52,6 +52,9 @@ def declare_hardware_params(node: Node) -> dict[str, Any]:
                                 "recovered actions (the recorder's action_topic)"),
         "shutdown_mode": d(node, "shutdown_mode", "hold", "on shutdown: hold (torque stays on), "
                            "sleep (go to the sleep pose, then torque off) or torque_off"),
+        "reboot_on_reset": d(node, "reboot_on_reset", False, "a reset first reboots the servos "
+                             "that report a hardware error (overload, overheating, voltage); "
+                             "false: it is refused until reboot_servo was called"),
         "max_consecutive_errors": d(node, "max_consecutive_errors", 5, "serial errors in a row "
                                     "(each after its retries) before the driver faults"),
         "emulate": d(node, "emulate", False, "start an emulated arm on a pseudo-terminal in this "

@@ -28,10 +28,13 @@ class SafetyServices:
     def on_go_to_sleep(self, request: Trigger.Request, response: Trigger.Response):
         refusal = self._refusal()
         if refusal:
+            self.get_logger().error(f"go_to_sleep refused: {refusal}")
             response.success, response.message = False, refusal
             return response
         self._end_running_episode("going to the sleep pose")
         error = self.move_to(robot_config.pose(self.config, "sleep"), "the sleep pose")
+        if error:
+            self.get_logger().error(f"go_to_sleep failed: {error}; holding where the arm is")
         response.success, response.message = not error, error or "at the sleep pose"
         return response
 
@@ -90,7 +93,8 @@ class SafetyServices:
         except SerialFault as err:
             self.counts["serial_errors"] += 1
             self._errors_in_a_row += 1
-            where = f"servo {err.servo_id}" if err.servo_id is not None else self.backend.port
+            where = self.backend.servo_name(err.servo_id) if err.servo_id is not None \
+                else self.backend.port
             self.get_logger().error(f"serial error ({where}): {err}", throttle_duration_sec=1.0)
             self.fault_message = str(err)
             if err.link_lost or self._errors_in_a_row >= self.p["max_consecutive_errors"]:

@@ -77,6 +77,13 @@ class NodeProcess:
     log_path: Path | None = None
     expected_exit: bool = False  # actors with max_episodes end by themselves
 
+    def log_tail(self, lines: int = 8) -> str:
+        """The last lines of this node's log file ('' without one): why it died."""
+        if self.log_path is None or not self.log_path.exists():
+            return ""
+        text = self.log_path.read_text(errors="replace").splitlines()
+        return "\n".join(text[-lines:])
+
 
 @dataclass
 class Graph:
@@ -193,14 +200,17 @@ class Graph:
 # between two participants miss each other, the next periodic one (every 3 s in Fast DDS) is what
 # finds the node: measured 0.05 to 3.02 s over 25 checks, a third of them near 3 s.
 DISCOVERY_WAIT_S = 4.0
+CHECK_NODE = "myoe_domain_check_"  # + pid: the short-lived node that lists the domain's nodes
 
 
 def foreign_nodes(wait_s: float = DISCOVERY_WAIT_S, exclude: Iterable[str] = ()) -> list[str]:
     """The fully qualified names of the nodes in this ROS domain (ROS_DOMAIN_ID of the
     environment, discovery on this host, as the graph's nodes have it), as a temporary node of
-    a context of its own sees them after `wait_s` seconds of discovery; less that node and
-    `exclude` (each name listed hides one node of that name). rclpy may be initialised in other
-    contexts of this process; they are left alone."""
+    a context of its own sees them after `wait_s` seconds of discovery; less `exclude` (each
+    name listed hides one node of that name) and less every such check node, this one's and
+    those of other processes checking at the same time (they publish nothing: a test polling
+    the domain while a bringup starts must not make the bringup refuse). rclpy may be
+    initialised in other contexts of this process; they are left alone."""
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
@@ -217,10 +227,9 @@ def foreign_nodes(wait_s: float = DISCOVERY_WAIT_S, exclude: Iterable[str] = ())
         elif saved != "LOCALHOST":
             os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = saved
     try:
-        node = rclpy.create_node(f"myoe_domain_check_{os.getpid()}", context=context,
+        node = rclpy.create_node(f"{CHECK_NODE}{os.getpid()}", context=context,
                                  enable_rosout=False, start_parameter_services=False)
         try:
-            me = node.get_fully_qualified_name()
             time.sleep(wait_s)  # the graph cache fills in the middleware's threads: no spinning
             names = [_qualified(name, ns) for name, ns in node.get_node_names_and_namespaces()]
         finally:
@@ -228,9 +237,10 @@ def foreign_nodes(wait_s: float = DISCOVERY_WAIT_S, exclude: Iterable[str] = ())
     finally:
         rclpy.try_shutdown(context=context)
     hidden = Counter(exclude)
-    hidden[me] += 1
     found = []
     for name in names:
+        if name.rsplit("/", 1)[-1].startswith(CHECK_NODE):
+            continue
         if hidden[name] > 0:
             hidden[name] -= 1
         else:

@@ -1,0 +1,135 @@
+"""px100_driver when something goes wrong, on its emulated servo bus over real DDS: a reset that
+cannot complete (a blocked joint), a servo overload mid-episode, a blocked joint on shutdown.
+Each is logged with the joint, and the arm holds the position it measured, never an older
+target."""
+
+import numpy as np
+import pytest
+from myoe_msgs.srv import RebootServo, Reset
+from rclpy.parameter import Parameter
+from std_srvs.srv import Trigger
+from test_px100_driver import RATE, SLEEP, TARGET, client, driver
+
+from myoe_px100_driver import xl430
+
+RESET = [0.0, -0.4, 0.6, 0.7, 0.0]  # px100.yaml's reset pose
+
+
+def goals(node) -> np.ndarray:
+    return xl430.ticks_to_rad([s.get(xl430.GOAL_POSITION, 4, signed=True)
+                               for s in node.emulator.servos.values()])
+
+
+def present(node) -> np.ndarray:
+    return np.array([s.position for s in node.emulator.servos.values()])
+
+
+def shut_down(ros, node) -> None:
+    """What Ctrl-C does to the driver: its clean stop, then it is gone."""
+    ros.executor.remove_node(node)
+    ros.nodes.remove(node)
+    node.destroy_node()
+
+
+def test_a_reset_that_fails_holds_the_measured_position_and_says_why(ros, capfd):
+    # 2 s: time for the free joints to arrive (at 1.5 rad/s), so the measured pose is still
+    node, c = driver(ros, reset_pose=SLEEP, reset_timeout_s=2.0, max_episode_steps=10), client(ros)
+    assert ros.call(c.cli_reset, Reset.Request()).success
+    ros.spin_until(lambda: c.finished == 1, 10, "the first episode")  # towards TARGET
+    ros.spin_for(0.3)
+    held = goals(node)
+    assert np.abs(held - SLEEP).max() > 0.3  # the last episode's hold is far from the reset
+    node.emulator.block(2)  # the shoulder hits an obstacle
+    answer = ros.call(c.cli_reset, Reset.Request())
+    assert not answer.success
+    assert "not reached within 2 s: shoulder is" in answer.message and "rad away" in answer.message
+    measured = present(node)
+    ros.spin_for(3 / RATE)  # the next ticks: the goal is where the arm was, not `held`
+    np.testing.assert_allclose(goals(node), measured, atol=0.02)
+    np.testing.assert_allclose(present(node), measured, atol=0.02)  # it stays there
+    assert np.abs(measured - held).max() > 0.1  # (the old target would have shown)
+    err = capfd.readouterr().err
+    assert "reset failed: moving to the reset pose: not reached within 2 s: shoulder" in err
+    sleep = ros.call(ros.node("operator").create_client(Trigger, "go_to_sleep"),
+                     Trigger.Request())
+    assert not sleep.success and "shoulder is" in sleep.message
+    assert "go_to_sleep failed: moving to the sleep pose: not reached" in capfd.readouterr().err
+
+
+def test_an_overload_ends_the_episode_as_a_failure_and_the_next_reset_asks_for_a_reboot(
+        ros, capfd):
+    node, c = driver(ros, max_episode_steps=500, reset_pose=RESET), client(ros)
+    assert ros.call(c.cli_reset, Reset.Request()).success
+    ros.spin_until(lambda: len(c.actions) >= 5, 5, "five actions")
+    with node.emulator.lock:
+        node.emulator.servos[3].fail(5)  # overload: the elbow's torque goes off
+    ros.spin_until(lambda: c.finished == 1, 3, "the episode to end")
+    last = c.episodes[0][-1]
+    assert last.is_last and not last.success and not last.is_terminal
+    assert len(c.episodes[0]) < 20
+    ros.spin_for(3 / RATE)
+    measured = present(node)
+    ros.spin_for(3 / RATE)
+    others = [0, 1, 3, 4]  # the other joints hold where they were, not at TARGET
+    np.testing.assert_allclose(goals(node)[others], measured[others], atol=0.01)
+    assert np.abs(measured[others] - TARGET[others]).max() > 0.05
+    err = capfd.readouterr().err
+    assert "hardware error on elbow (ID 3): overload" in err
+
+    refused = ros.call(c.cli_reset, Reset.Request())
+    assert not refused.success
+    assert "elbow (ID 3): overload" in refused.message
+    assert "reboot_servo (servo_id 3)" in refused.message
+    assert "reset refused: hardware error on elbow (ID 3)" in capfd.readouterr().err
+    reboot = ros.node("operator").create_client(RebootServo, "reboot_servo")
+    assert ros.call(reboot, RebootServo.Request(servo_id=3)).success
+    assert ros.call(c.cli_reset, Reset.Request()).success
+
+
+def test_reboot_on_reset_reboots_the_failed_servo(ros):
+    node, c = driver(ros, reboot_on_reset=True, reset_pose=RESET), client(ros)
+    with node.emulator.lock:
+        node.emulator.servos[5].fail(2)  # overheating gripper
+    ros.spin_until(lambda: node.backend.servo_faults(), 3, "the alert in the cyclic read")
+    answer = ros.call(c.cli_reset, Reset.Request())
+    assert answer.success, answer.message
+    assert node.emulator.servos[5].torque and node.backend.servo_faults() == {}
+
+
+@pytest.mark.parametrize("blocked", [False, True])
+def test_shutdown_sleeps_then_torque_off_but_a_blocked_joint_keeps_torque_on(
+        ros, capfd, blocked):
+    # a short timeout only where the pose cannot be reached: a loaded machine may be slow
+    node, c = driver(ros, reset_pose=RESET, shutdown_mode="sleep",
+                     reset_timeout_s=3.0 if blocked else 20.0), client(ros)
+    assert ros.call(c.cli_reset, Reset.Request()).success
+    if blocked:
+        node.emulator.block(3)  # the elbow is caught
+    shut_down(ros, node)
+    servos = node.emulator.servos.values()
+    err = capfd.readouterr().err
+    if not blocked:
+        assert not any(s.torque for s in servos), err  # on its rest: torque off
+        return
+    assert all(s.torque for s in servos), "torque went off away from the sleep pose"
+    assert "the sleep pose: not reached within 3 s: elbow is" in err
+    assert "torque stays ON" in err
+
+
+def test_the_actor_retries_a_failed_reset_then_ends_the_run_with_the_drivers_reason(ros, capfd):
+    from myoe_agent.nodes.actor import ActorNode
+
+    node = driver(ros, reset_pose=RESET, reset_timeout_s=0.5)
+    node.emulator.block(2)  # the shoulder cannot leave the sleep pose
+    actor = ros.add(ActorNode(context=ros.context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in dict(
+            preset="tiny", mode="eval", wait_for_weights=False, reset_retries=1,
+            reset_retry_delay_s=0.2).items()]))
+    ros.spin_until(actor.finished.done, 60, "the actor to give up")
+    assert actor.finished.result() is False
+    assert actor.failure.startswith("the robot's reset failed 2 times: moving to the reset "
+                                    "pose: not reached within 0.5 s: shoulder is")
+    err = capfd.readouterr().err
+    assert err.count("reset failed: moving to the reset pose") == 2  # the driver, both times
+    assert "reset failed (1/2)" in err and "ending the run" in err  # the actor
+    assert actor.counts["env_steps"] == 0
