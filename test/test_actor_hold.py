@@ -1,7 +1,8 @@
 """The train ratio's insert side over real DDS: a simulated actor waits before its next reset
 while the learner lags the replay's ratio, and goes on when the learner samples again; an actor
 of a robot with a control rate is never held. The test plays the learner: it samples the replay
-service directly (or not at all, for a learner that has stopped)."""
+service directly (or not at all, for a learner that has stopped). And an actor waits for the
+learner's first (pretrained) weights before its first episode."""
 
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ def overrides(**values) -> list[Parameter]:
     return [Parameter(k, value=v) for k, v in values.items()]
 
 
-def graph(ros, tmp_path, control_rate_hz: float = 0.0):
+def graph(ros, tmp_path, control_rate_hz: float = 0.0, wait_for_weights: bool = False):
     from myoe_sim_bridge.sim_bridge_node import SimBridgeNode
 
     bridge = ros.add(SimBridgeNode(context=ros.context, parameter_overrides=overrides(
@@ -34,8 +35,9 @@ def graph(ros, tmp_path, control_rate_hz: float = 0.0):
     bridge.spec = dataclasses.replace(bridge.spec, control_rate_hz=control_rate_hz)
     replay = ros.add(ReplayServerNode(context=ros.context, parameter_overrides=overrides(
         directory=str(tmp_path / "replay"), **RATIO)))
+    # no learner here: the actor runs its own initial weights unless told to wait
     actor = ros.add(ActorNode(context=ros.context, parameter_overrides=overrides(
-        preset="tiny")))
+        preset="tiny", wait_for_weights=wait_for_weights)))
     return replay, actor
 
 
@@ -94,3 +96,35 @@ def test_the_hold_setting_follows_the_robot_kind_unless_given():
     assert holds_for_learner("true", robot) and not holds_for_learner("false", sim)
     with pytest.raises(ValueError, match="hold_for_learner"):
         holds_for_learner("sometimes", sim)
+
+
+@pytest.mark.timeout(240)
+def test_an_actor_waits_for_the_first_weights_then_acts_with_them(ros_mt, tmp_path):
+    from myoe_msgs.msg import PolicyWeights
+    from rclpy.node import Node
+
+    from myoe_agent.core import weights_codec
+    from myoe_agent.core.agent import Agent
+    from myoe_agent.core.config import load_config
+    from myoe_agent.nodes import qos
+
+    ros = ros_mt
+    replay, actor = graph(ros, tmp_path, wait_for_weights=True)
+    ros.spin_until(lambda: actor.ready, 60, "the actor to set up")
+    ros.spin_for(3.0)
+    assert actor.counts["env_steps"] == 0 and actor.policy_version == 0, \
+        "the actor started an episode without the learner's weights"
+
+    # what the learner publishes after pretraining
+    agent = Agent(load_config("tiny", "myoe"), actor.spec, seed=7)
+    payload, digest = weights_codec.encode(agent.acting_weights())
+    publisher = ros.add(Node("weights_source", context=ros.context))
+    pub = publisher.create_publisher(PolicyWeights, "/policy_weights", qos.LATCHED)
+    pub.publish(PolicyWeights(version=4, learner_step=30, config_hash=agent.config_hash,
+                              checksum=digest, format=weights_codec.FORMAT, payload=payload))
+    ros.spin_until(lambda: actor.counts["env_steps"] >= 5, 60,
+                   "the actor to start once the weights came")
+    assert actor.policy_version == 4 and actor.counts["weights_applied"] == 1
+    mine = actor.agent.acting_weights()
+    for name, tensor in agent.acting_weights().items():
+        assert (mine[name] == tensor).all(), name

@@ -105,3 +105,34 @@ def _learner_pid(bringup_pid: int) -> int:
         if int(stat[3]) == bringup_pid and "/lib/myoe_agent/learner" in cmdline:
             return int(entry.name)
     raise AssertionError("no learner process under bringup")
+
+
+def test_a_reset_that_cannot_complete_ends_bringup_with_the_drivers_reason(tmp_path):
+    """The PX100 bringup on its emulated arm, whose reset cannot reach the reset pose in time:
+    the actor tries twice (one retry), then it and bringup exit non-zero, and bringup's
+    output names the joint and the distance. Within 120 s here (most of it start-up and the
+    other nodes' clean stop); the reset's own share is 2 x reset_timeout_s + the retry delay."""
+    src = Path(__file__).resolve().parents[1] / "src"
+    config = yaml.safe_load((src / "myoe_px100_driver" / "config" /
+                             "bringup_px100_block_picking.yaml").read_text())
+    config["run_dir"] = str(tmp_path / "run")
+    config["agent"]["preset"] = "tiny"
+    config["robot"]["parameters"].update(emulate=True, reset_speed_rad_s=0.2,
+                                         reset_timeout_s=1.0)
+    config["actor"]["parameters"].update(wait_for_weights=False, reset_retries=1,
+                                         reset_retry_delay_s=0.5)
+    config["replay_server"]["parameters"]["demo_paths"] = []
+    config["learner"]["parameters"]["tensorboard"] = False
+    path = tmp_path / "bringup.yaml"
+    path.write_text(yaml.safe_dump(config))
+    process = start(path, tmp_path / "logs")
+    try:
+        out, _ = process.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        process.send_signal(signal.SIGINT)
+        out, _ = process.communicate(timeout=60)
+        pytest.fail(f"bringup still ran after 120 s:\n{out}")
+    assert process.returncode == 1, out
+    assert "node a0/actor exited with code 1" in out
+    assert "the robot's reset failed 2 times: moving to the reset pose: not reached within " \
+        "1 s: shoulder is" in out

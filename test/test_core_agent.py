@@ -36,9 +36,11 @@ def test_act_gives_actions_within_bounds_and_eval_is_deterministic(name):
     np.testing.assert_array_equal(a, b)
 
 
+@pytest.mark.parametrize("recipe", ["bootstrap", "paper"])
 @pytest.mark.parametrize("name", sorted(AGENTS))
-def test_train_runs_one_update_and_returns_finite_metrics(name):
-    agent = make_agent(name)
+def test_train_runs_one_update_and_returns_finite_metrics(name, recipe):
+    agent = Agent(load_config("tiny", name, {"runtime.positive_update": "separate"}, recipe),
+                  SPEC, seed=0)
     before = {k: v.clone() for k, v in agent.model.state_dict().items()}
     batch = random_batch(SPEC, 4, 16)
     metrics = agent.train(batch, random_batch(SPEC, 4, 16, seed=1))

@@ -2,7 +2,7 @@
 
 import pytest
 
-from myoe_agent.core.config import AGENTS, PRESETS, AgentConfig, config_hash, load_config
+from myoe_agent.core.config import AGENTS, PRESETS, RECIPES, AgentConfig, config_hash, load_config
 
 
 @pytest.mark.parametrize("preset", sorted(PRESETS))
@@ -34,8 +34,30 @@ def test_overrides_dotted_and_nested():
     assert c.ssm.hidden == load_config("tiny").ssm.hidden
 
 
+def test_the_paper_recipe_keeps_the_papers_settings_and_bootstrap_is_the_default():
+    paper = load_config("cpu", recipe="paper")
+    assert paper.recipe == "paper" and paper.runtime.pretrain_updates == 0
+    assert paper.runtime.demo_fraction == 0.0 and paper.runtime.positive_update == "separate"
+    assert paper.behaviour.expert_norm == "batch" and paper.behaviour.expert_sample
+    assert paper.heads.policy_input == "latent" and paper.runtime.policy_warmup == 0
+    boot = load_config("cpu")
+    assert boot.recipe == "bootstrap" and boot.runtime.pretrain_updates > 0
+    assert 0.0 < boot.runtime.demo_fraction < 1.0 and boot.heads.policy_input == "obs"
+    assert boot.behaviour.expert_norm == "mask" and not boot.behaviour.expert_sample
+    # only what RECIPES names differs between the two
+    differ = {f"{k}.{f}" for k, v in boot.to_dict().items() if isinstance(v, dict)
+              for f in v if v[f] != paper.to_dict()[k][f]}
+    named = {f"{k}.{f}" for k, v in RECIPES["bootstrap"].items() for f in v}
+    assert differ == named
+    assert load_config("cpu", "laifo").runtime.pretrain_updates == 0  # nothing to pretrain
+    assert config_hash(paper) != config_hash(boot)
+
+
 @pytest.mark.parametrize("kwargs, message", [
     ({"preset": "huge"}, "valid presets"),
+    ({"recipe": "modem"}, "valid recipes"),
+    ({"overrides": {"runtime.demo_fraction": 1.0}}, "demo_fraction"),
+    ({"overrides": {"heads.policy_input": "pixels"}}, "valid values"),
     ({"agent": "ppo"}, "valid agents"),
     ({"overrides": {"ssm.deterr": 3}}, "unknown config keys"),
     ({"overrides": {"ssm.deter": "big"}}, "needs a int"),

@@ -2,7 +2,9 @@
 run a few hundred steps in this process. The actor's policy version rises as the learner
 publishes; episodes reach the replay server with correct flags and labels; a restarted learner
 resumes from its checkpoint with its step counter; a restarted replay server has the same
-contents."""
+contents. The demo bootstrap runs through it: the learner pretrains on the replay's demos
+before its first weights (the actor waits for them) and mixes demo sequences into its main
+batches."""
 
 from __future__ import annotations
 
@@ -24,7 +26,8 @@ pytestmark = pytest.mark.slow
 EPISODE_STEPS = 40
 # the tiny preset imagines from all B*T replayed states; 64 of them (as the cpu preset) make an
 # update ~3x faster, and the graph's mechanics, not the learning, are under test here
-AGENT_CONFIG = '{"behaviour.imag_starts": 64}'
+AGENT_CONFIG = ('{"behaviour.imag_starts": 64, "runtime.pretrain_updates": 12, '
+                '"runtime.demo_fraction": 0.25}')
 
 
 def overrides(**values) -> list[Parameter]:
@@ -82,6 +85,11 @@ def test_graph_learns_in_the_loop_and_restarts(ros_mt, tmp_path, demos):
     assert counts["chunks_refused"] == 0 and counts["chunks_failed"] == 0
     assert counts["eval_episodes"] >= 1, "an evaluation round ran"
     assert learner.agent.step > 0
+    # pretraining on the demos came first, then main batches with 2 of 8 demo sequences each
+    assert learner.counters["pretrain_updates"] == 12
+    online = learner.agent.step - 12
+    assert online > 0 and learner.counters["demo_sequences"] >= 2 * (online - 1)
+    assert replay.service.stats()["expert_samples"] >= 12 + online - 1
 
     # Episodes in the replay server: whole, flags right, labels as core.labels computes them.
     ros.spin_until(lambda: replay.service.stats()["episodes"] >= 5 + 3, 60,

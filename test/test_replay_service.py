@@ -314,3 +314,24 @@ def test_concurrent_inserts_and_samples_stay_consistent(tmp_path):
     assert stats["inserted_episodes"] == 30 and stats["inserts"] == 90
     assert stats["steps"] == 198 and stats["sampled_steps"] <= 4 * 270 + 16
     assert stats["samples"] > 0 and stats["pending_episodes"] == 0
+
+
+def test_the_expert_table_samples_only_the_demos_from_the_start_and_off_the_ratio(tmp_path):
+    """The learner's demo bootstrap: "expert" sequences (pretraining before any episode, and
+    demo sequences in every main batch) come from the pinned demos only, before the main
+    table's minimum size is reached, and never count against the train ratio."""
+    assert "no expert demonstrations" in make(tmp_path / "none").sample("expert", 1, 3).message
+    _write_demos(tmp_path / "demos", 2)
+    config = ReplayConfig(samples_per_insert=1, min_size_to_sample=1000, error_buffer=0)
+    service = make(tmp_path, config, demos=[str(tmp_path / "demos")])
+    assert not service.sample("main", 1, 3).ready  # below the minimum size
+    for i in range(3):
+        insert(service, episode(10, success_at=5, marker=i), i)  # positive, not expert
+    for _ in range(20):
+        answer = service.sample("expert", 4, 3)
+        assert answer.ready, answer.message
+        batch = answer.sequences.columns
+        assert batch["is_expert"].all()
+        assert set(np.unique(batch["state"][..., 0])) <= {100.0, 101.0}  # the demos' markers
+    stats = service.stats()
+    assert stats["expert_samples"] == 20 and stats["sampled_steps"] == 0

@@ -135,12 +135,13 @@ def test_command_line_overrides_the_yaml(tmp_path):
     config.write_text(yaml.safe_dump(GRID))
     parser_args = argparse.Namespace(
         config=str(config), name="cli", tasks=None, agents=["mbc"], seeds=None,
-        demo_noise=0.5, env_steps=None, minutes=1.0, preset=None, robot=None, device=None,
-        last_n=None, episode_steps=None)
+        demo_noise=0.5, env_steps=None, minutes=1.0, preset=None, recipe="paper", robot=None,
+        device=None, last_n=None, episode_steps=None)
     grid = sweep.grid_from_args(parser_args)
     assert grid.name == "cli" and grid.agents == ["mbc"] and grid.seeds == [0, 1]
     assert grid.tasks == [("drawer-close-v3", 0.5), ("reach-v3", 0.5)]
     assert grid.protocol["minutes"] == 1.0 and grid.protocol["env_steps"] == 3000
+    assert grid.protocol["recipe"] == "paper"
 
 
 def test_shipped_metaworld_grid():

@@ -38,6 +38,7 @@ setup(
             'report = myoe_agent.tools.report:main',
             'bench = myoe_agent.tools.bench:main',
             'bc_floor = myoe_agent.tools.bc_floor:main',
+            'ablation = myoe_agent.tools.ablation:main',
         ],
     },
 )

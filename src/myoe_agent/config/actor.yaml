@@ -19,3 +19,7 @@
     replay_service: /replay/insert
     may_insert_service: /replay/may_insert
     weights_topic: /policy_weights
+    wait_for_weights: true      # first episode only with the learner's (pretrained) weights
+    reset_retries: 2            # a refused/failed robot reset is tried again this many times,
+                                # then the actor ends the run: exit status 1, the robot's message
+    reset_retry_delay_s: 2.0    # wait between a failed reset and the next try

@@ -16,6 +16,9 @@ seeds: [0, 1]
 protocol:
   robot: metaworld
   preset: cpu
+  # bootstrap: every agent pretrains on the demos and mixes them into its batches; the
+  # 12,000-step sweep in docs/results.md ran before the bootstrap existed, as `paper` does
+  recipe: bootstrap
   device: cpu
   env_steps: 12000      # training env steps per run (80 episodes); the paper: 1e6
   minutes: 10.0         # a cap only: a run took 40-175 s here (56 runs in 1 h 12 min, 2 cores)

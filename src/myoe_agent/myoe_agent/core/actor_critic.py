@@ -123,7 +123,7 @@ class ActorCritic(nn.Module):
         advantage, ret = gae(parts["reward"], target, discount, cfg.lam)  # eq. 10-11
         scale = self.retnorm.observe(ret) if cfg.return_norm else torch.ones(())
         advantage = advantage / scale
-        dist = self.dist(ssm.policy_features(traj)[:, :-1])
+        dist = self.dist(wm.policy_features(traj)[:, :-1])
         logp = dist.log_prob(traj["action"][:, :-1])
         ent = dist.entropy()
         losses = {
@@ -145,7 +145,18 @@ class ActorCritic(nn.Module):
     def expert_loss(self, feat: Tensor, action: Tensor, mask: Tensor,
                     generator: torch.Generator | None) -> Tensor:
         """beta m_t ||a_t - a*_t||^2 (eq. 13c, as a loss; beta applied by the caller), a_t a
-        reparameterised sample of pi (paper) or its mean."""
-        dist = self.dist(feat)
-        pred = dist.sample(generator) if self.cfg.expert_sample else dist.mode()
-        return mask * ((pred - action.float()) ** 2).sum(-1)
+        reparameterised sample of pi (paper) or its mean; or -log pi(a*_t | s_t) ("nll"); or
+        "mse_std": the mean's squared error, and the std by the likelihood of a*_t around the
+        stopped mean, so that the std, which the mean's error alone never trains, becomes the
+        clone's own miss and exploration starts around the clone instead of at the initial
+        std (0.89 of the [-1, 1] range)."""
+        dist, kind, target = self.dist(feat), self.cfg.expert_loss, action.float()
+        if kind == "nll":
+            return mask * -dist.log_prob(target)
+        sample = self.cfg.expert_sample and kind == "mse"
+        pred = dist.sample(generator) if sample else dist.mode()
+        loss = ((pred - target) ** 2).sum(-1)
+        if kind == "mse_std":  # the std fitted to the stopped mean's miss
+            miss = (target - pred.detach()) / dist.std
+            loss = loss + (0.5 * miss ** 2 + torch.log(dist.std)).sum(-1)
+        return mask * loss

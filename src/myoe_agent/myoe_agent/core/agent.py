@@ -156,27 +156,40 @@ class Agent:
               positive: Mapping[str, np.ndarray] | None = None) -> dict[str, float]:
         """One update on `batch`, and one more on `positive` (metrics prefixed "positive/"),
         or, with runtime.positive_update "joint", one update on both stacked."""
+        return self._train(batch, positive, False)
+
+    def pretrain(self, demos: Mapping[str, np.ndarray]) -> dict[str, float]:
+        """One update on a demo-only batch before any episode of the agent's own (the demo
+        bootstrap, runtime.pretrain_updates): MYOE and Drm-BC train the world model and the
+        expert term, no imagination; the BC and PPO baselines their usual losses. Counts as a
+        step like train()."""
+        return self._train(demos, None, True)
+
+    def _train(self, batch: Mapping[str, np.ndarray], positive: Mapping[str, np.ndarray] | None,
+               pretrain: bool) -> dict[str, float]:
         if positive is not None and self.config.runtime.positive_update == "joint":
             keys = self.batch_keys()
             _check_same_length(batch, positive)
             metrics = self._update({k: np.concatenate([np.asarray(batch[k]),
                                                        np.asarray(positive[k])]) for k in keys})
         else:
-            metrics = self._update(batch)
+            metrics = self._update(batch, pretrain)
             if positive is not None:
                 metrics.update({f"positive/{k}": v for k, v in self._update(positive).items()})
         self._step += 1
         return metrics
 
-    def _update(self, batch: Mapping[str, np.ndarray]) -> dict[str, float]:
+    def _update(self, batch: Mapping[str, np.ndarray], pretrain: bool = False) -> dict[str, float]:
         tensors = self._batch_tensors(batch)
         if not self.model.training:
             self.model.train()
         with self._autocast(True):
-            losses, metrics = self.model.losses(tensors, self._train_gen)
+            losses, metrics = self.model.losses(tensors, self._train_gen, pretrain=pretrain)
         scales = self.model.loss_scales()
         if set(losses) != set(scales):
             raise RuntimeError(f"losses {sorted(losses)} do not match scales {sorted(scales)}")
+        if "policy" in scales:
+            scales = dict(scales, policy=scales["policy"] * self.policy_ramp())
         total = sum(scales[k] * losses[k].float() for k in losses)
         self.optimizer.zero_grad(set_to_none=True)
         grad_norm = torch.full((), float("nan"))
@@ -200,8 +213,17 @@ class Agent:
         values = torch.stack([torch.as_tensor(v, dtype=torch.float32).detach().cpu()
                               for v in metrics.values()]).tolist()
         out = dict(zip(metrics, values))
-        out.update(skipped=float(not finite), lr=self._learning_rate())
+        out.update(skipped=float(not finite), lr=self._learning_rate(),
+                   policy_ramp=self.policy_ramp())
         return out
+
+    def policy_ramp(self) -> float:
+        """The factor on the RL policy term at this step: 0 through pretraining, then linear to
+        1 over runtime.policy_warmup updates."""
+        r = self.config.runtime
+        if not r.policy_warmup:
+            return 1.0
+        return min(1.0, max(0.0, (self._step - r.pretrain_updates + 1) / r.policy_warmup))
 
     def _learning_rate(self) -> float:
         o = self.config.optim

@@ -87,8 +87,9 @@ class BCModel(nn.Module):
         action = dist.sample(generator) if explore else dist.mode()
         return action.clamp(-1.0, 1.0), state
 
-    def losses(self, batch: dict[str, Tensor],
-               generator: torch.Generator | None) -> tuple[dict[str, Tensor], dict]:
+    def losses(self, batch: dict[str, Tensor], generator: torch.Generator | None,
+               pretrain: bool = False) -> tuple[dict[str, Tensor], dict]:
+        """BC losses; `pretrain` (demo-only batches) changes nothing: cloning is all MBC does."""
         feat = self._embed({k: batch[k] for k in self.obs_keys})
         if self.kind == "rnn":
             feat = self._unroll(feat, batch["is_first"])

@@ -1,10 +1,12 @@
 """Agent configuration: one frozen dataclass per component, presets and agents as small overlays.
 
-`load_config(preset, agent, overrides)` starts from the dataclass defaults, applies the preset's
-overlay (model sizes, batch, rates), then the agent's overlay (which parts of the method are on),
-then the caller's overrides (nested dicts or dotted keys: {"ssm.deter": 128}). Defaults follow the
-paper where it gives a number and the reference implementation (NACLab's JAX code, itself built
-on DreamerV3) where the paper is silent; options name their source in a comment.
+`load_config(preset, agent, overrides, recipe)` starts from the dataclass defaults, applies the
+preset's overlay (model sizes, batch, rates), then the recipe's (how the agent starts from its
+demos), then the agent's overlay (which parts of the method are on), then the caller's overrides
+(nested dicts or dotted keys: {"ssm.deter": 128}). The dataclass defaults follow the paper where
+it gives a number and the reference implementation (NACLab's JAX code, itself built on
+DreamerV3) where the paper is silent; options name their source in a comment. The recipe
+"paper" keeps them; "bootstrap", the default, is the measured demo bootstrap (RECIPES).
 """
 
 from __future__ import annotations
@@ -84,6 +86,14 @@ class HeadsConfig:
     decoder_layers: int = 2
     decode_images: bool = True
     reward_loss: str = "mse"  # "mse" or "symlog_mse"
+    # what the policy reads: "latent", [h, s^o, s^p] (paper eq. 8); "latent_obs", that plus
+    # the (symlog) vector observation: the observed one where there is one (acting, replayed
+    # rows), the decoder's stop-gradient reconstruction from [h, s^o] in imagined states
+    # (the reconstruction everywhere cloned no better than "latent": docs/results.md); "obs",
+    # the observation (or its reconstruction) alone, so the policy cannot key on the recurrent
+    # state (our reading of why it clones handle-pull where latent_obs does not: not measured
+    # apart). A robot with cameras only acts on the latent
+    policy_input: str = "latent"
     policy_min_std: float = 0.1
     policy_max_std: float = 1.0
     norm: str = "layer"
@@ -127,6 +137,12 @@ class BehaviourConfig:
     expert_scale: float = 0.5  # eq. 13c beta
     expert_mask: str = "expert"  # "expert" (paper: is_expert) or "positive" (expert or rho > 0)
     expert_sample: bool = True  # eq. 13c compares a sample a ~ pi (paper) or the policy mean
+    # eq. 13c's distance: "mse" (paper: ||a - a*||^2), "nll" (-log pi(a* | s), as MBC's), or
+    # "mse_std" (mse for the mean, the std fitted by likelihood around the stopped mean)
+    expert_loss: str = "mse"
+    # eq. 13c's average: "batch" (paper and reference: the mean over every row, so the term's
+    # weight is beta x the batch's expert fraction) or "mask" (over the masked rows, as MBC)
+    expert_norm: str = "batch"
     slow_value_reg: float = 1.0  # eq. 12 alpha (paper gives no value; reference 1.0)
     slow_value_rate: float = 0.02  # EMA rate of the target value network
     slow_target: bool = False  # bootstrap TD with V' (reference) instead of V (paper eq. 10)
@@ -206,6 +222,17 @@ class RuntimeConfig:
     # The config hash sees "auto", not what it resolves to on this machine.
     autocast: str = "auto"
     act_autocast: bool = False  # acting is faster in fp32 at batch 1
+    # Demo bootstrap (beyond the paper; MoDem's recipe): updates on demo-only batches (world
+    # model and policy BC, no imagination) before the first weights are published, and the
+    # fraction of each main batch's sequences drawn from the demonstrations. 0 and 0: paper.
+    pretrain_updates: int = 0
+    demo_fraction: float = 0.0
+    # updates after pretraining over which the reinforcement-learning policy term (MYOE's eq.
+    # 13a, PPO's surrogate) ramps linearly from 0 to its scale, so the critic can catch up
+    # with the pretrained policy (the main job's second eval round after pretraining fell from
+    # 5/5 to 0/5). 200 helped the first 3,000 steps in-process on button-press and not later
+    # (docs/results.md): off by default
+    policy_warmup: int = 0
     channels_last: bool = True
 
 
@@ -213,6 +240,7 @@ class RuntimeConfig:
 class AgentConfig:
     agent: str = "myoe"
     preset: str = "cpu"
+    recipe: str = "paper"  # the overlay of RECIPES this config was built with
     encoder: EncoderConfig = EncoderConfig()
     query: QueryConfig = QueryConfig()
     ssm: SSMConfig = SSMConfig()
@@ -269,7 +297,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "bc": {"units": 64, "layers": 1, "latent": 4},
         # the PPO baselines' MLPs sized to MYOE's parameter count at each preset (as the paper
         # constrains every agent to about the same size); parameter_counts() compares them
-        "ppo": {"units": 208},
+        "ppo": {"units": 200},
         "ail": {"units": 64},
         "optim": {"lr": 1e-3},
         "runtime": {"batch_size": 8, "sequence_length": 16, "autocast": "none"},
@@ -309,6 +337,28 @@ PRESETS: dict[str, dict[str, Any]] = {
     },
 }
 
+# How an agent uses its five demos. "paper": as the paper and the reference (random first
+# episodes, the expert term averaged over the whole batch, the policy on the latent state).
+# "bootstrap": beyond the paper, measured on Meta-World button-press (docs/results.md, the
+# ablation): MoDem's recipe of pretraining on the demos before the first episode and demo
+# sequences in every main batch, the expert term averaged over its own rows (as MBC's) on the
+# policy mean, and a policy that reads the observation it acts on, not the latent (the cpu
+# preset's 8x8 categorical latent alone cloned button-press in 0.45 of episodes after 600
+# pretraining updates where an MLP on the state clones it in all; latent + observation cloned
+# button-press but not handle-pull, 0.00 after 300 updates against 0.55 for the observation
+# alone, whose 40,000-step run ended at 0.65 against 0.20: docs/results.md).
+RECIPES: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "bootstrap": {
+        # one optimiser step on the main and positive batches stacked: the same success at
+        # 20,000 steps in-process, ~1.3x the updates per second
+        "runtime": {"pretrain_updates": 300, "demo_fraction": 0.25, "positive_update": "joint"},
+        "behaviour": {"expert_norm": "mask", "expert_sample": False},
+        "heads": {"policy_input": "obs"},
+    },
+}
+DEFAULT_RECIPE = "bootstrap"
+
 AGENTS: dict[str, dict[str, Any]] = {
     "myoe": {},
     # Drm-BC: no preference branch; intrinsic reward is reward plus state entropy.
@@ -323,19 +373,25 @@ AGENTS: dict[str, dict[str, Any]] = {
     # PPO-BC: PPO on the replayed sparse reward plus behaviour cloning of expert actions.
     "ppo_bc": {},
     # LAIfO: PPO on a discriminator reward over (x_t, x_{t+1}); never sees expert actions.
-    "laifo": {"ppo": {"bc_scale": 0.0, "rl_on_expert": False}},
+    # (no pretraining: its losses on demo-only batches have no agent class to learn from)
+    "laifo": {"ppo": {"bc_scale": 0.0, "rl_on_expert": False},
+              "runtime": {"pretrain_updates": 0}},
 }
 
 
 def load_config(preset: str = "cpu", agent: str = "myoe",
-                overrides: Mapping[str, Any] | None = None) -> AgentConfig:
-    """The config of `preset` for `agent`, with `overrides` (nested or dotted keys) on top."""
+                overrides: Mapping[str, Any] | None = None,
+                recipe: str = DEFAULT_RECIPE) -> AgentConfig:
+    """The config of `preset` for `agent` under `recipe`, with `overrides` (nested or dotted
+    keys) on top."""
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; valid presets: {sorted(PRESETS)}")
     if agent not in AGENTS:
         raise ValueError(f"unknown agent {agent!r}; valid agents: {sorted(AGENTS)}")
-    data: dict[str, Any] = {"agent": agent, "preset": preset}
-    for layer in (PRESETS[preset], AGENTS[agent], _nest(overrides or {})):
+    if recipe not in RECIPES:
+        raise ValueError(f"unknown recipe {recipe!r}; valid recipes: {sorted(RECIPES)}")
+    data: dict[str, Any] = {"agent": agent, "preset": preset, "recipe": recipe}
+    for layer in (PRESETS[preset], RECIPES[recipe], AGENTS[agent], _nest(overrides or {})):
         _merge(data, layer)
     return AgentConfig.from_dict(data)
 
@@ -409,6 +465,7 @@ def _check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
 
 def _validate(c: AgentConfig) -> None:
     _check_choice("agent", c.agent, tuple(AGENTS))
+    _check_choice("recipe", c.recipe, tuple(RECIPES))
     for section in (c.encoder, c.ssm, c.heads):
         _check_choice("norm", section.norm, NORMS)
         _check_choice("act", section.act, ACTS)
@@ -419,10 +476,19 @@ def _validate(c: AgentConfig) -> None:
     if c.ssm.core == "torch_gru" and c.ssm.blocks != 1:
         raise ValueError("ssm.core 'torch_gru' has no blocks; set ssm.blocks to 1")
     _check_choice("heads.reward_loss", c.heads.reward_loss, ("mse", "symlog_mse"))
+    _check_choice("heads.policy_input", c.heads.policy_input, ("latent", "latent_obs", "obs"))
     _check_choice("wm_loss.distance", c.wm_loss.distance, ("mse", "neg_cosine", "l1"))
     _check_choice("wm_loss.distance_form", c.wm_loss.distance_form, ("paper", "reference"))
     _check_choice("wm_loss.mixture_l2", c.wm_loss.mixture_l2, ("sample", "logits"))
     _check_choice("behaviour.expert_mask", c.behaviour.expert_mask, ("expert", "positive"))
+    _check_choice("behaviour.expert_norm", c.behaviour.expert_norm, ("batch", "mask"))
+    _check_choice("behaviour.expert_loss", c.behaviour.expert_loss, ("mse", "nll", "mse_std"))
+    if c.runtime.policy_warmup < 0:
+        raise ValueError(f"runtime.policy_warmup must be >= 0, got {c.runtime.policy_warmup}")
+    if c.runtime.pretrain_updates < 0 or not 0.0 <= c.runtime.demo_fraction < 1.0:
+        raise ValueError(f"runtime.pretrain_updates must be >= 0 and runtime.demo_fraction lie "
+                         f"in [0, 1), got {c.runtime.pretrain_updates} and "
+                         f"{c.runtime.demo_fraction}")
     _check_choice("bc.kind", c.bc.kind, ("mlp", "rnn", "vae"))
     _check_choice("ail.disc_input", c.ail.disc_input, ("auto", "vector", "latent"))
     if not 0.0 < c.ppo.clip < 1.0 or c.ppo.snapshot_every < 1:

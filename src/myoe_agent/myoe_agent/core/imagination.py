@@ -20,16 +20,19 @@ Tensor = torch.Tensor
 @torch.no_grad()
 def imagine(ssm: QMoPSSM, policy: Callable[[Tensor], BoundedNormal], start: State,
             query: Tensor, horizon: int, action_dim: int,
-            generator: torch.Generator | None) -> dict[str, Tensor]:
+            generator: torch.Generator | None,
+            features: Callable[[State], Tensor] | None = None) -> dict[str, Tensor]:
     """Roll out from `start` ({key: [N, ...]}) with a fixed goal query [N, Q].
 
-    `policy` maps policy features to the action distribution. Returns every state key as
+    `policy` maps policy features (`features(state)`, default the SSM's) to the action
+    distribution. Returns every state key as
     [N, H+1, ...] (index 0 is the start), "action" [N, H+1, A] (sampled at each state,
     unclipped; the dynamics see it clipped to [-1, 1]) and the raw priors "prior" and "pprior"
     [N, H, raw] of states 1..H.
     """
     if horizon < 1:
         raise ValueError(f"the imagination horizon must be at least 1, got {horizon}")
+    features = features or ssm.policy_features
     n = query.shape[0]
     ctx = ssm.imagine_context(query)
     noise = ssm.latent.noise((horizon, n), generator, query)
@@ -38,7 +41,7 @@ def imagine(ssm: QMoPSSM, policy: Callable[[Tensor], BoundedNormal], start: Stat
     states, actions, raws = [start], [], []
     state = start
     for k in range(horizon + 1):
-        actions.append(policy(ssm.policy_features(state)).sample_with(act_noise[k]))
+        actions.append(policy(features(state)).sample_with(act_noise[k]))
         if k == horizon:
             break
         state, raw = ssm.imagine_step(state, actions[-1].clamp(-1.0, 1.0), ctx, noise[k],

@@ -27,7 +27,7 @@ class MYOEModel(nn.Module):
         self.action_dim = spec.action_dim
         self.wm = WorldModel(spec, cfg)
         ssm = self.wm.ssm
-        self.ac = ActorCritic(ssm.policy_size, ssm.rep_size, spec.action_dim, cfg.heads,
+        self.ac = ActorCritic(self.wm.policy_size, ssm.rep_size, spec.action_dim, cfg.heads,
                               cfg.behaviour)
 
     @property
@@ -63,14 +63,15 @@ class MYOEModel(nn.Module):
         prev = {k: v for k, v in state.items() if k != "action"}
         new = self.wm.ssm.observe_step(prev, state["action"], embed, query, obs["is_first"],
                                        generator, sample=explore)
-        dist = self.ac.dist(self.wm.ssm.policy_features(new))
+        dist = self.ac.dist(self.wm.policy_features(new, obs))
         action = (dist.sample(generator) if explore else dist.mode()).clamp(-1.0, 1.0)
         new["action"] = action
         return action, new
 
-    def losses(self, batch: dict[str, Tensor],
-               generator: torch.Generator | None) -> tuple[dict[str, Tensor], dict]:
-        """Mean loss per name (keys equal loss_scales()) and metrics."""
+    def losses(self, batch: dict[str, Tensor], generator: torch.Generator | None,
+               pretrain: bool = False) -> tuple[dict[str, Tensor], dict]:
+        """Mean loss per name (keys equal loss_scales()) and metrics. `pretrain` (demo-only
+        batches before any episode): world model and expert terms only, no imagination."""
         b = batch["action"].shape[0]
         ssm = self.wm.ssm
         wm_losses, metrics, seq = self.wm.loss(batch, ssm.initial(b, batch["action"].device),
@@ -78,17 +79,25 @@ class MYOEModel(nn.Module):
         valid = batch["valid"].float()
         count = valid.sum().clamp(min=1.0)
         losses = {k: (v * valid).sum() / count for k, v in wm_losses.items()}  # real rows only
-        start, query, start_cont = self._starts(seq, batch, generator)
-        traj = imagine(ssm, self.ac.dist, start, query, self.cfg.behaviour.horizon,
-                       self.action_dim, generator)
-        ac_losses, ac_metrics = self.ac.imagination_losses(traj, self.wm, start_cont)
-        losses.update({k: v.mean() for k, v in ac_losses.items()})
-        metrics.update(ac_metrics)
-        feat = ssm.policy_features(seq)
+        if pretrain:
+            zero = batch["reward"].new_zeros(())
+            losses.update(policy=zero, value=zero)
+        else:
+            start, query, start_cont = self._starts(seq, batch, generator)
+            traj = imagine(ssm, self.ac.dist, start, query, self.cfg.behaviour.horizon,
+                           self.action_dim, generator, features=self.wm.policy_features)
+            ac_losses, ac_metrics = self.ac.imagination_losses(traj, self.wm, start_cont)
+            losses.update({k: v.mean() for k, v in ac_losses.items()})
+            metrics.update(ac_metrics)
+        feat = self.wm.policy_features(seq, batch)
         if not self.cfg.behaviour.bc_grad_to_model:
             feat = feat.detach()
         mask = self._expert_mask(batch)
-        losses["expert"] = self.ac.expert_loss(feat, batch["action"], mask, generator).mean()
+        per_row = self.ac.expert_loss(feat, batch["action"], mask, generator)
+        # eq. 13c averaged over every row (paper) or over the masked rows only
+        norm = mask.sum().clamp(min=1.0) if self.cfg.behaviour.expert_norm == "mask" \
+            else mask.numel()
+        losses["expert"] = per_row.sum() / norm
         metrics["expert_fraction"] = mask.mean()
         return losses, metrics
 

@@ -168,8 +168,9 @@ class PPOBCModel(nn.Module):
         action = dist.sample(generator) if explore else dist.mode()
         return action.clamp(-1.0, 1.0), state
 
-    def losses(self, batch: dict[str, Tensor],
-               generator: torch.Generator | None) -> tuple[dict[str, Tensor], dict]:
+    def losses(self, batch: dict[str, Tensor], generator: torch.Generator | None,
+               pretrain: bool = False) -> tuple[dict[str, Tensor], dict]:
+        """`pretrain` (demo-only batches): the same terms, on the demos' rows."""
         cfg, p = self.cfg, self.cfg.ppo
         obs = {k: batch[k] for k in self.obs_keys}
         action = batch["action"].float()

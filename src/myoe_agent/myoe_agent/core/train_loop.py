@@ -18,6 +18,7 @@ from collections.abc import Callable
 import numpy as np
 
 from myoe_agent.core.agent import Agent
+from myoe_agent.core.demo_mix import demo_rows, mix_demos
 from myoe_agent.core.env_api import Expert, SimEnv
 from myoe_agent.core.episode import Episode, column_dtype
 from myoe_agent.core.labels import is_positive, label_episode
@@ -124,32 +125,48 @@ def expert_policy(env: SimEnv, expert: Expert) -> Callable[[dict, bool], np.ndar
 
 
 def train_online(agent: Agent, env: SimEnv, expert: Expert, *, env_steps: int = 5_000,
-                 demos: int = 5, max_episodes: int = 10_000, pretrain: int = 0,
+                 demos: int = 5, max_episodes: int = 10_000, pretrain: int | None = None,
                  eval_every: int = 1, final_eval: int = 0, seed: int = 0,
-                 progress: bool = True) -> LoopResult:
+                 progress: bool = True,
+                 after_pretrain: Callable[[], None] | None = None) -> LoopResult:
     """Learn online for a fixed number of training env steps (so a fixed number of updates:
     what is learned never depends on the machine's speed or load): demos first, then `pretrain`
-    updates, then alternate a training episode (updates at the config's train ratio) and, every
+    updates on demo-only batches (Agent.pretrain; None: the config's runtime.pretrain_updates),
+    then alternate a training episode (updates at the config's train ratio) and, every
     `eval_every` episodes, one evaluation episode (eval mode, not stored); then `final_eval`
-    more evaluation episodes with the final policy. Wall time is measured, never a budget."""
+    more evaluation episodes with the final policy. Wall time is measured, never a budget.
+    `after_pretrain()` is called once between pretraining and the first episode."""
     cfg = agent.config.runtime
     main, positive = SequenceReplay(seed=seed), SequenceReplay(seed=seed + 1)
+    expert_table = SequenceReplay(seed=seed + 2)
     for i in range(demos):
         episode = label_episode(collect_episode(env, expert_policy(env, expert), seed + i), True)
         main.add(episode)
         positive.add(episode)
-    start, updates, steps, owed = time.monotonic(), 0, 0, float(pretrain)
+        expert_table.add(episode)
+    start, updates, steps, owed = time.monotonic(), 0, 0, 0.0
     result = LoopResult([], [], 0, 0, 0.0, {})
     per_update = cfg.batch_size * cfg.sequence_length / cfg.train_ratio  # env steps / update
+    mixed = demo_rows(agent.batch_size, cfg.demo_fraction) if demos else 0
 
     def train_owed() -> None:
         nonlocal updates, owed
         while owed >= 1.0:
             batch = main.sample(agent.batch_size, agent.sequence_length)
+            if mixed:
+                batch = mix_demos(batch, expert_table.sample(mixed, agent.sequence_length))
             pos = positive.sample(agent.batch_size, agent.sequence_length) \
                 if cfg.positive_batches else None
             result.last_metrics = agent.train(batch, pos)
             updates, owed = updates + 1, owed - 1.0
+
+    pretrain = cfg.pretrain_updates if pretrain is None else pretrain
+    for _ in range(pretrain if demos else 0):
+        result.last_metrics = agent.pretrain(
+            expert_table.sample(agent.batch_size, agent.sequence_length))
+        updates += 1
+    if after_pretrain is not None:
+        after_pretrain()
 
     for episode_index in range(max_episodes):
         if steps >= env_steps:

@@ -36,6 +36,41 @@ class WorldModel(nn.Module):
         self.reward = MLP(feat, h.units, h.layers, 1, norm=h.norm, act=h.act, out_scale=0.0)
         self.cont = MLP(feat, h.units, h.layers, 1, norm=h.norm, act=h.act)
 
+    @property
+    def obs_policy_input(self) -> bool:
+        """heads.policy_input "latent_obs" or "obs", for a robot with vector observations (one
+        with cameras only acts on the latent)."""
+        return self.cfg.heads.policy_input in ("latent_obs", "obs") \
+            and bool(self.decoder.vec_keys)
+
+    @property
+    def latent_policy_input(self) -> bool:
+        return not (self.obs_policy_input and self.cfg.heads.policy_input == "obs")
+
+    @property
+    def policy_size(self) -> int:
+        latent = self.ssm.policy_size if self.latent_policy_input else 0
+        return latent + (sum(self.decoder.vec_sizes) if self.obs_policy_input else 0)
+
+    def policy_features(self, state: dict[str, Tensor],
+                        obs: dict[str, Tensor] | None = None) -> Tensor:
+        """The policy's input (heads.policy_input): the SSM's policy features ("latent"), with
+        "latent_obs" also the (symlog) vector observation, with "obs" that alone: `obs`'s when
+        given (acting, replayed rows), else (imagined states) the decoder's reconstruction
+        from [h, s^o], without gradient (the decoder learns from eq. 4b only)."""
+        if not self.obs_policy_input:
+            return self.ssm.policy_features(state)
+        if obs is not None:
+            x = torch.cat([obs[k].float() for k in self.decoder.vec_keys], -1)
+            vec = symlog(x) if self.decoder.symlog else x
+        else:
+            with torch.no_grad():
+                vec = self.decoder.mlp(self.ssm.rep_features(state))
+        if not self.latent_policy_input:
+            return vec.to(state["deter"].dtype)
+        feat = self.ssm.policy_features(state)
+        return torch.cat([feat, vec.to(feat.dtype)], -1)
+
     def acting_prefixes(self) -> tuple[str, ...]:
         return ("encoder.", "query.") + tuple("ssm." + p for p in self.ssm.acting_prefixes)
 

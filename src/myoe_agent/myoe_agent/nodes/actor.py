@@ -11,10 +11,16 @@ Interfaces (relative names follow the node's namespace, so one namespace holds o
 In a lockstep simulation the actor waits before each training reset while the learner lags the
 replay's train ratio (nodes/ratio_hold.py; parameter hold_for_learner), so updates per env step
 do not depend on machine load; a robot with a control rate is never held.
+
+Every reset answer is read: a refused or failed reset (a real arm that cannot reach its reset
+pose, a servo error) is logged with the robot's message and tried again `reset_retries` times,
+`reset_retry_delay_s` apart; then the actor ends the run with exit status 1 and that message, and
+bringup stops the graph and reports it.
 """
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 
@@ -66,12 +72,25 @@ class ActorNode(Node):
             "lags the replay's train ratio: auto (a lockstep simulation waits, a robot with a "
             "control rate never does), true or false"))
         weights_topic = params.declare(self, "weights_topic", "/policy_weights", "weights topic")
+        self.wait_for_weights = params.declare(
+            self, "wait_for_weights", True, "start the first episode only with the learner's "
+            "weights (a pretrained policy, never this actor's random initialisation)")
+        self.reset_retries = params.declare(
+            self, "reset_retries", 2, "a reset the robot refuses or fails is tried again this "
+            "many times; then the actor ends the run (exit status 1, the robot's message)")
+        self.reset_retry_delay_s = params.declare(self, "reset_retry_delay_s", 2.0, "wait "
+                                                  "between a failed reset and the next try")
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+        if self.reset_retries < 0 or self.reset_retry_delay_s < 0:
+            raise ValueError("reset_retries and reset_retry_delay_s must not be negative")
 
         self.agent_params = params.declare_agent_params(self)
         self.replay_service, self.weights_topic = replay_srv, weights_topic
-        self.finished = Future()  # done after max_episodes
+        self.finished = Future()  # done after max_episodes, or after a reset that failed
+        self.failure = ""  # why the run ended early ('' : it did not)
+        self._reset_failures = 0
+        self._retry_timer = None
         self.ready = False
         self.policy_version = 0
         self._pending: tuple[int, dict] | None = None
@@ -86,6 +105,7 @@ class ActorNode(Node):
                        "weights_applied": 0, "weights_refused": 0, "bad_observations": 0,
                        "chunks_sent": 0, "chunks_refused": 0, "chunks_failed": 0}
         self._eval_left = 0
+        self._told_waiting = -60.0
         self._name = self.get_fully_qualified_name()
         self._io = MutuallyExclusiveCallbackGroup()
         self.spec_waiter = params.SpecWaiter(self, "get_spec", self.setup, callback_group=self._io)
@@ -128,6 +148,16 @@ class ActorNode(Node):
             return
         if self.mode == "train" and not self.cli_insert.service_is_ready():
             return
+        if self.wait_for_weights and not self.policy_version:
+            self.apply_pending_weights()
+            if not self.policy_version:
+                now = time.monotonic()
+                if now - self._told_waiting >= 30.0:
+                    self._told_waiting = now
+                    self.get_logger().info(f"waiting for the first weights on "
+                                           f"{self.weights_topic} (the learner may be "
+                                           f"pretraining)")
+                return
         self.tmr_start.cancel()
         self.request_reset(int(self.reset_seed))
 
@@ -140,9 +170,38 @@ class ActorNode(Node):
                                               callback_group=self._io)
             return
         if self.hold is not None and self.current_mode == "train":
-            self.hold.wait_then(lambda: self.cli_reset.call_async(Reset.Request(seed=seed)))
+            self.hold.wait_then(lambda: self.call_reset(seed))
             return
-        self.cli_reset.call_async(Reset.Request(seed=seed))
+        self.call_reset(seed)
+
+    def call_reset(self, seed: int) -> None:
+        self.cli_reset.call_async(Reset.Request(seed=seed)).add_done_callback(
+            lambda future: self.on_reset_answer(future, seed))
+
+    def on_reset_answer(self, future, seed: int) -> None:
+        """A refused or failed reset is tried again, `reset_retries` times; then the run ends."""
+        answer = future.result()
+        if answer is not None and answer.success:
+            self._reset_failures = 0
+            return
+        message = answer.message if answer is not None else "the robot did not answer"
+        self._reset_failures += 1
+        tries = self.reset_retries + 1
+        if self._reset_failures < tries:
+            self.get_logger().warn(f"reset failed ({self._reset_failures}/{tries}): {message}; "
+                                   f"trying again in {self.reset_retry_delay_s:g} s")
+
+            def retry() -> None:
+                self._retry_timer.cancel()
+                self.call_reset(seed)
+
+            self._retry_timer = self.create_timer(max(self.reset_retry_delay_s, 1e-3), retry,
+                                                  callback_group=self._io)
+            return
+        self.failure = f"the robot's reset failed {tries} times: {message}"
+        self.get_logger().error(f"{self.failure}; ending the run")
+        if not self.finished.done():
+            self.finished.set_result(False)
 
     @property
     def episodes_done(self) -> int:
@@ -310,9 +369,9 @@ class ActorNode(Node):
         super().destroy_node()
 
 
-def main(args=None) -> None:
+def main(args=None) -> int:
     rclpy.init(args=args)
-    node = None
+    node, status = None, 0
     try:
         node = ActorNode()
         # single-threaded on purpose: rclpy's MultiThreadedExecutor re-submits a pending task
@@ -321,13 +380,17 @@ def main(args=None) -> None:
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         spin(executor, node.finished)
+        if node.failure:
+            print(f"actor: {node.failure}", file=sys.stderr, flush=True)
+            status = 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    return status
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

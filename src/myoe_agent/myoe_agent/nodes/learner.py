@@ -2,6 +2,10 @@
 the agent, publishes acting weights (transient local) every N updates, checkpoints periodically
 and on SIGINT/SIGTERM, and resumes from the latest checkpoint of its run directory.
 
+With the demo bootstrap (config runtime.pretrain_updates, runtime.demo_fraction) a run starts
+with a pretraining phase on demo-only batches (the replay's "expert" table) and publishes its
+first weights after it (actors wait for them); every main batch then carries demo sequences.
+
 Training runs in a thread of its own; the executor keeps serving ROS meanwhile.
   cli  replay/sample, replay/stats        pub  policy_weights (myoe_msgs/PolicyWeights)
   cli  get_spec (the robot, or spec_file) srv  learner/stats (myoe_msgs/Stats)
@@ -25,7 +29,9 @@ from rclpy.task import Future
 from myoe_agent import conversions
 from myoe_agent.core import weights_codec
 from myoe_agent.core.checkpoint_dir import CheckpointDir
+from myoe_agent.core.demo_mix import demo_rows, mix_demos
 from myoe_agent.core.metrics_log import MetricsLog, RateMeter, format_duration
+from myoe_agent.core.replay.server import NO_DEMOS
 from myoe_agent.core.spec import RobotSpec
 from myoe_agent.nodes import params, qos
 from myoe_agent.nodes.spin import spin
@@ -62,7 +68,8 @@ class LearnerNode(Node):
         self._thread: threading.Thread | None = None
         self.agent = None
         self.version = 0
-        self.counters = {"updates": 0, "skipped_updates": 0, "not_ready": 0}
+        self.counters = {"updates": 0, "skipped_updates": 0, "not_ready": 0,
+                         "pretrain_updates": 0, "demo_sequences": 0}
         self.replay_stats: dict[str, float] = {}
         group = ReentrantCallbackGroup()
         self.cli_sample = self.create_client(Sample, f"{replay}/sample", callback_group=group)
@@ -106,7 +113,8 @@ class LearnerNode(Node):
         self.get_logger().info("parameters: " + ", ".join(f"{k} {v:,}" for k, v in counts.items()))
         self.get_logger().info(f"precision: {self.agent.autocast_reason}")
         self.metrics = MetricsLog(self.run_dir, tensorboard=self.tensorboard)
-        self.publish_weights()
+        if not self.pretraining_left():  # else the first weights come after pretraining
+            self.publish_weights()
         self._thread = threading.Thread(target=self.train_loop, name="train", daemon=True)
         self._thread.start()
 
@@ -118,17 +126,66 @@ class LearnerNode(Node):
 
     # --- training ----------------------------------------------------------------------------
 
+    def pretraining_left(self) -> int:
+        """Pretraining updates still to do (a run resumed in the middle of them goes on)."""
+        return max(self.agent.config.runtime.pretrain_updates - self.agent.step, 0)
+
+    def pretrain(self) -> None:
+        """The demo bootstrap's first phase: updates on demo-only batches, then the first
+        weights. Without demos in the replay it says so and goes on to online training."""
+        total = self.agent.config.runtime.pretrain_updates
+        rate, last_log = RateMeter(), time.monotonic()
+        rate.update(self.agent.step, last_log)
+        log = MetricsLog(self.run_dir, name="pretrain", tensorboard=False)  # own columns
+        self.get_logger().info(f"pretraining on the demonstrations: {self.pretraining_left()} "
+                               f"of {total} updates before the first weights")
+        while self.pretraining_left() and not self._stop.is_set():
+            demos, why = self.sample("expert", self.agent.batch_size)
+            if demos is None:
+                if NO_DEMOS in why:
+                    self.get_logger().warning(f"pretraining skipped: {why}")
+                    break
+                continue
+            metrics = self.agent.pretrain(demos)
+            self.counters["pretrain_updates"] += 1
+            self.counters["updates"] = self.agent.step
+            now = time.monotonic()
+            if now - last_log >= self.log_every_s:
+                per_s = rate.update(self.agent.step, now)
+                eta = format_duration(self.pretraining_left() / per_s) if per_s > 0 else "?"
+                self.get_logger().info(f"pretrain {self.agent.step}/{total} | {per_s:.2f} upd/s"
+                                       f" | expert {metrics.get('loss/expert', float('nan')):.3g}"
+                                       f" | ETA {eta}")
+                log.write(self.agent.step, {**metrics, "updates_per_s": per_s})
+                last_log = now
+        log.close()
+        if not self._stop.is_set():
+            self.get_logger().info(f"pretraining done at update {self.agent.step}; publishing "
+                                   f"the first weights")
+            self.publish_weights()
+
     def train_loop(self) -> None:
-        rate, last_log, last_ckpt = RateMeter(), time.monotonic(), time.monotonic()
-        batch_size, length = self.agent.batch_size, self.agent.sequence_length
+        batch_size = self.agent.batch_size
+        mixed = demo_rows(batch_size, self.agent.config.runtime.demo_fraction)
         try:
+            if self.pretraining_left():
+                self.pretrain()
+            rate, last_log, last_ckpt = RateMeter(), time.monotonic(), time.monotonic()
             while not self._stop.is_set():
                 if self.max_updates and self.agent.step >= self.max_updates:
                     break
-                batch = self.sample("main", batch_size, length)
+                batch, _ = self.sample("main", batch_size)
                 if batch is None:
                     continue
-                positive = self.sample("positive", batch_size, length, wait=0.0) \
+                if mixed:
+                    demos, why = self.sample("expert", mixed)
+                    if demos is None and NO_DEMOS in why:
+                        self.get_logger().warning(f"no demo sequences in main batches: {why}")
+                        mixed = 0
+                    elif demos is not None:
+                        batch = mix_demos(batch, demos)
+                        self.counters["demo_sequences"] += mixed
+                positive = self.sample("positive", batch_size, wait=0.0)[0] \
                     if self.use_positive else None
                 metrics = self.agent.train(batch, positive)
                 self.counters["updates"] = self.agent.step
@@ -160,16 +217,19 @@ class LearnerNode(Node):
         if not self.finished.done():
             self.finished.set_result(True)
 
-    def sample(self, table: str, batch_size: int, length: int, wait: float = 1.0):
-        request = Sample.Request(table=table, batch_size=batch_size, sequence_length=length,
-                                 timeout_s=wait)
+    def sample(self, table: str, batch_size: int, wait: float = 1.0):
+        """(a batch of `table`'s sequences of the agent's length, "") or (None, why not);
+        a miss of "main" or "expert" (the training thread waits on those) pauses 0.2 s."""
+        request = Sample.Request(table=table, batch_size=batch_size,
+                                 sequence_length=self.agent.sequence_length, timeout_s=wait)
         answer = self.call(self.cli_sample, request, timeout=wait + 30.0)
         if answer is None or not answer.ready:
             if table == "main":
                 self.counters["not_ready"] += 1
+            if table != "positive":
                 self._stop.wait(0.2)
-            return None
-        return conversions.tensors_to_arrays(answer.batch.tensors)
+            return None, answer.message if answer is not None else "no answer"
+        return conversions.tensors_to_arrays(answer.batch.tensors), ""
 
     def call(self, client, request, timeout: float):
         """A service call from the training thread that gives up on shutdown or timeout."""

@@ -37,6 +37,8 @@ def declare_agent_params(node: Node) -> dict[str, Any]:
                           "paper_12m"),
         "agent": declare(node, "agent", "myoe", "algorithm: myoe, dreamer_bc, mbc, mbc_rnn, "
                          "mbc_vae"),
+        "recipe": declare(node, "recipe", "bootstrap", "how the agent starts from its demos: "
+                          "bootstrap (pretraining, demos in every batch) or paper"),
         "device": declare(node, "device", "cpu", "torch device: cpu or cuda"),
         "agent_seed": declare(node, "agent_seed", 0, "seed of the agent's initialisation"),
         "overrides": declare(node, "config_overrides", "{}", "JSON object of config "
@@ -62,7 +64,7 @@ def make_agent(agent_params: dict[str, Any], spec: RobotSpec):
     except json.JSONDecodeError as err:
         raise ValueError(f"config_overrides is not valid JSON: {err}") from None
     config = load_config(agent_params["preset"], agent=agent_params["agent"],
-                         overrides=overrides)
+                         overrides=overrides, recipe=agent_params["recipe"])
     return Agent(config, spec, device=agent_params["device"], seed=agent_params["agent_seed"])
 
 

@@ -6,7 +6,8 @@
 
 Starts the replay server, the learner, and per actor a robot node and an actor node, each as
 its own process. Ctrl-C (or SIGTERM) is forwarded as SIGINT to every node so each saves its
-state; bringup exits non-zero if any node dies. The nodes die with bringup (also when it is
+state; bringup exits non-zero if any node dies (an actor whose robot cannot reset, too),
+and prints the end of that node's log. The nodes die with bringup (also when it is
 killed), and bringup refuses to start (exit 2, naming them) when its ROS domain already has
 nodes it did not start, unless --allow-other-nodes.
 """
@@ -93,8 +94,10 @@ def main(argv: list[str] | None = None) -> int:
             break
         time.sleep(0.2)
     if dead is not None:
+        tail = dead.log_tail()
         print(f"bringup: node {dead.name} exited with code {dead.process.returncode}; "
-              "stopping the graph", file=sys.stderr, flush=True)
+              "stopping the graph" + (f"; the end of {dead.log_path}:\n{tail}" if tail else ""),
+              file=sys.stderr, flush=True)
     codes = graph.stop()
     failed = {k: v for k, v in codes.items() if v not in (0, -signal.SIGINT)}
     print(f"bringup: stopped; exit codes {codes}", flush=True)

@@ -49,6 +49,7 @@ class Protocol:
     task: str = "button-press-v3"
     agent: str = "myoe"
     preset: str = "cpu"
+    recipe: str = "bootstrap"    # how the agent starts from its demos: bootstrap | paper
     device: str = "cpu"
     seed: int = 0
     env_steps: int = 0           # training env-step budget (0: none)
@@ -77,7 +78,7 @@ def graph_config(p: Protocol, run_dir: Path, demo_dir: Path) -> dict:
         robot["cameras"] = list(p.cameras)
     return {
         "run_dir": str(run_dir), "num_actors": 1,
-        "agent": {"preset": p.preset, "agent": p.agent, "device": p.device,
+        "agent": {"preset": p.preset, "agent": p.agent, "recipe": p.recipe, "device": p.device,
                   "agent_seed": p.seed, "config_overrides": p.config_overrides},
         "robot": {"package": "myoe_sim_bridge", "executable": "sim_bridge",
                   "parameters": robot},
@@ -140,8 +141,8 @@ def run(p: Protocol) -> tuple[Path, dict]:
                    f"{time.strftime('%Y%m%d-%H%M%S')}").resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
     domain = claim_domain_id()  # another graph on this machine must not hear this one
-    print(f"[eval] {p.agent}/{p.preset} on {p.robot} {p.task}, seed {p.seed}; run directory "
-          f"{run_dir}; ROS_DOMAIN_ID={domain}", flush=True)
+    print(f"[eval] {p.agent}/{p.preset} ({p.recipe}) on {p.robot} {p.task}, seed {p.seed}; "
+          f"run directory {run_dir}; ROS_DOMAIN_ID={domain}", flush=True)
     demo_dir = prepare_demos(p.robot, p.task, run_dir / "demos", count=p.demos, seed=p.seed,
                              max_episode_steps=p.episode_steps, noise_std=p.demo_noise,
                              cameras=p.cameras)

@@ -358,7 +358,8 @@ def grid_from_args(args: argparse.Namespace) -> Grid:
         if getattr(args, key):
             data[key] = getattr(args, key)
     protocol = dict(data.get("protocol") or {})
-    for key in ("env_steps", "minutes", "preset", "robot", "last_n", "episode_steps", "device"):
+    for key in ("env_steps", "minutes", "preset", "recipe", "robot", "last_n", "episode_steps",
+                "device"):
         if getattr(args, key) is not None:
             protocol[key] = getattr(args, key)
     data["protocol"] = protocol
@@ -377,6 +378,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--env-steps", type=int)
     parser.add_argument("--minutes", type=float)
     parser.add_argument("--preset")
+    parser.add_argument("--recipe", help="bootstrap (default) or paper")
     parser.add_argument("--robot")
     parser.add_argument("--device")
     parser.add_argument("--last-n", type=int)

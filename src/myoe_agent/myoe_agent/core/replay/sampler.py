@@ -42,14 +42,18 @@ def choose_starts(lengths: np.ndarray, sequence_length: int, batch_size: int,
 
 
 def sample_sequences(table: Table, batch_size: int, sequence_length: int,
-                     rng: np.random.Generator) -> Sequences:
-    """A batch of `batch_size` sequences of `sequence_length` rows from a non-empty table."""
+                     rng: np.random.Generator, pinned_only: bool = False) -> Sequences:
+    """A batch of `batch_size` sequences of `sequence_length` rows from a non-empty table (or
+    from its pinned, expert, episodes only)."""
     if batch_size < 1 or sequence_length < 1:
         raise ValueError(f"batch_size and sequence_length must be positive, got {batch_size} "
                          f"and {sequence_length}")
     index = table.index()
+    if pinned_only:
+        index = index.pinned_subset()
     if not len(index.keys):
-        raise ValueError(f"table {table.name!r} is empty")
+        raise ValueError(f"table {table.name!r} is empty"
+                         f"{' of pinned episodes' if pinned_only else ''}")
     episode, offset = choose_starts(index.lengths, sequence_length, batch_size, rng)
     time = offset[:, None] + np.arange(sequence_length)[None, :]  # [B, T] row in episode
     lengths = index.lengths[episode][:, None]

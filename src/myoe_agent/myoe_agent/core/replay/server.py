@@ -54,10 +54,15 @@ from myoe_agent.core.replay.table import Table
 from myoe_agent.core.spec import RobotSpec
 
 TABLES = ("main", "positive")
+# what sample() draws from: the tables, and "expert": the positive table's pinned episodes (the
+# demonstrations), for the learner's demo bootstrap (pretraining, demos in every main batch)
+SAMPLE_TABLES = TABLES + ("expert",)
+NO_DEMOS = "no expert demonstrations in the replay"  # how an "expert" sample says there are none
 STAT_KEYS = (
     "episodes", "steps", "positive_episodes", "positive_steps", "expert_episodes",
     "demo_episodes", "restored_episodes", "pending_episodes", "inserts", "inserted_episodes",
-    "inserted_steps", "samples", "sampled_steps", "positive_samples", "not_ready",
+    "inserted_steps", "samples", "sampled_steps", "positive_samples", "expert_samples",
+    "not_ready",
     "rejected_chunks", "write_errors", "eval_chunks_dropped", "eval_episodes_dropped",
     "abandoned_episodes", "duplicate_episode_ids", "evicted_episodes",
     "positive_evicted_episodes", "corrupt_files", "bytes_on_disk", "memory_bytes",
@@ -324,15 +329,18 @@ class ReplayService:
                 if remaining <= 0:
                     return self._not_ready(reason)
                 self._cond.wait(remaining)
-            sequences = sample_sequences(self.tables[table], batch_size, sequence_length,
-                                         self._rng)
+            source = "positive" if table == "expert" else table
+            sequences = sample_sequences(self.tables[source], batch_size, sequence_length,
+                                         self._rng, pinned_only=table == "expert")
             if table == "main":
                 self.limiter.sample(steps)
                 self.counts["samples"] += 1
                 self.counts["sampled_steps"] += steps
                 self._cond.notify_all()  # an actor held by the ratio may go on
-            else:
+            elif table == "positive":
                 self.counts["positive_samples"] += 1
+            else:
+                self.counts["expert_samples"] += 1
         return SampleResult(True, "", sequences)
 
     def may_insert(self, timeout_s: float = 0.0) -> tuple[bool, str]:
@@ -350,8 +358,8 @@ class ReplayService:
         return True, ""
 
     def _check_request(self, table: str, batch_size: int, sequence_length: int) -> str:
-        if table not in self.tables:
-            return f"unknown table {table!r}; the tables are {list(TABLES)}"
+        if table not in SAMPLE_TABLES:
+            return f"unknown table {table!r}; the tables are {list(SAMPLE_TABLES)}"
         if batch_size < 1 or sequence_length < 1:
             return f"batch_size and sequence_length must be positive, got {batch_size} and " \
                    f"{sequence_length}"
@@ -364,6 +372,9 @@ class ReplayService:
         main = self.tables["main"]
         if table == "main":
             return self.limiter.check(main.num_steps, steps)
+        if table == "expert":  # the demos are there from the start, before any episode
+            return "" if self.tables["positive"].num_pinned else \
+                f"{NO_DEMOS} (demo_paths, or expert episodes)"
         if main.num_steps < self.limiter.min_size_to_sample:
             return f"the replay holds {main.num_steps} steps, sampling starts at " \
                    f"{self.limiter.min_size_to_sample}"

@@ -36,6 +36,12 @@ class TableIndex:
     starts: np.ndarray  # int64 [N]
     pinned: np.ndarray  # bool [N]
 
+    def pinned_subset(self) -> TableIndex:
+        """The pinned (expert) episodes only."""
+        keep = self.pinned
+        return TableIndex(self.keys[keep], self.lengths[keep], self.starts[keep],
+                          self.pinned[keep])
+
 
 class Table:
     """Episodes of one table, with FIFO eviction of whole evictable episodes."""

@@ -1,0 +1,25 @@
+# MYOE against Drm-BC and MBC with the same demo bootstrap, and MYOE with the paper's recipe, on
+# two tasks plain BC does not solve from five demos (BC floor: handle-pull-v3 0.47,
+# coffee-push-v3 0.48, docs/bc_floor.md). In-process, one core per cell:
+#   ./myoe run myoe_agent ablation --config ablation_bc_hard.yaml --out docs/results/ablation-bc-hard
+recipe: bootstrap
+preset: cpu
+tasks: [handle-pull-v3, coffee-push-v3]
+seeds: [0, 1]
+env_steps: 40000
+eval_every: 2
+pretrain_eval: 20
+variants:
+  myoe: {}
+  drm_bc: {agent: dreamer_bc}
+  mbc: {agent: mbc}
+  myoe_paper: {recipe: paper}
+  # the bootstrap's policy input before the change to obs: the latent and the observation
+  myoe_latent_obs: {heads.policy_input: latent_obs}
+  drm_bc_latent_obs: {agent: dreamer_bc, heads.policy_input: latent_obs}
+  # the policy reads the observation alone (its reconstruction in imagination), not [h, s]
+  myoe_obs: {heads.policy_input: obs}
+  drm_bc_obs: {agent: dreamer_bc, heads.policy_input: obs}
+  # and the policy's std fitted to the clone's miss (the mean's squared error leaves it at 0.89)
+  myoe_obs_std: {heads.policy_input: obs, behaviour.expert_loss: mse_std}
+  drm_bc_obs_std: {agent: dreamer_bc, heads.policy_input: obs, behaviour.expert_loss: mse_std}

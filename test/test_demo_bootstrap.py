@@ -1,0 +1,250 @@
+"""The demo bootstrap (beyond the paper: pretraining on the demos, demo sequences in every main
+batch) and the options that let a small latent agent clone: each would fail if it were off."""
+
+import numpy as np
+import pytest
+import torch
+
+from myoe_agent.core.agent import Agent
+from myoe_agent.core.config import load_config
+from myoe_agent.core.demo_mix import demo_rows, mix_demos
+from myoe_agent.core.distributions import symlog
+from myoe_agent.core.labels import label_episode
+from myoe_agent.core.point_mass import PointMassEnv, PointMassExpert
+from myoe_agent.core.spec import RobotSpec
+from myoe_agent.core.synthetic import random_batch
+from myoe_agent.core.train_loop import SequenceReplay, collect_episode, expert_policy, train_online
+
+SPEC = RobotSpec(robot="test", task="t", state_dim=5, action_dim=3,
+                 action_low=(-2.0, 0.0, -1.0), action_high=(2.0, 1.0, 1.0), goal_dim=2)
+
+
+def demo_table(env, seed=0, count=3) -> SequenceReplay:
+    table = SequenceReplay(seed=seed)
+    for i in range(count):
+        table.add(label_episode(collect_episode(env, expert_policy(env, PointMassExpert()),
+                                                seed + i), True))
+    return table
+
+
+def demo_action_error(agent: Agent, env, episodes: int = 3) -> float:
+    """Mean squared distance of the eval policy's action from the expert's, acting along the
+    expert's own episodes (the acting path: posterior after each observation, then the mode)."""
+    errors = []
+    for i in range(episodes):
+        episode = collect_episode(env, expert_policy(env, PointMassExpert()), 100 + i)
+        state = None
+        for t in range(len(episode["reward"]) - 1):
+            obs = {k: episode[k][t][None] for k in agent.model.obs_keys}
+            obs["is_first"] = np.array([t == 0])
+            action, state = agent.act(obs, state, "eval")
+            errors.append(float(((action[0] - episode["action"][t]) ** 2).sum()))
+    return float(np.mean(errors))
+
+
+def test_demo_rows_and_mixing():
+    assert demo_rows(16, 0.0) == 0
+    assert demo_rows(16, 0.25) == 4
+    assert demo_rows(16, 0.01) == 1  # a positive fraction always gives one sequence
+    assert demo_rows(2, 0.9) == 1  # never the whole batch
+    batch = random_batch(SPEC, 8, 5, expert_fraction=0.0)
+    demos = random_batch(SPEC, 2, 5, seed=1, expert_fraction=1.0)
+    mixed = mix_demos(batch, demos)
+    assert mixed["is_expert"][:2].all() and not mixed["is_expert"][2:].any()
+    np.testing.assert_array_equal(mixed["state"][:2], demos["state"])
+    np.testing.assert_array_equal(mixed["state"][2:], batch["state"][2:])
+    assert not batch["is_expert"].any(), "the main batch itself must not change"
+    with pytest.raises(ValueError, match="lacks column"):
+        mix_demos(batch, {k: v for k, v in demos.items() if k != "rho"})
+    with pytest.raises(ValueError, match="fewer sequences"):
+        mix_demos(batch, random_batch(SPEC, 8, 5))
+
+
+@pytest.mark.parametrize("agent_name, overrides", [
+    ("myoe", {"heads.policy_input": "latent_obs", "behaviour.expert_sample": False}),
+    ("mbc", {})])
+def test_pretraining_raises_the_policys_fit_to_the_demo_actions(agent_name, overrides):
+    env = PointMassEnv(seed=3)
+    agent = Agent(load_config("tiny", agent_name, overrides), env.spec, seed=0)
+    demos = demo_table(env)
+    before = demo_action_error(agent, env)
+    for _ in range(60):
+        agent.pretrain(demos.sample(agent.batch_size, agent.sequence_length))
+    after = demo_action_error(agent, env)
+    assert agent.step == 60
+    assert after < 0.5 * before, (before, after)
+
+
+def test_obs_policy_pretraining_fits_the_demo_actions():
+    """The observation-only policy on the demos it trains on (on fresh point-mass episodes it
+    generalises worse than latent_obs from 3 demos: 0.32 -> 0.16 after 50 updates, then up)."""
+    env = PointMassEnv(seed=3)
+    agent = Agent(load_config("tiny", "myoe", {"heads.policy_input": "obs"}), env.spec, seed=0)
+    demos = demo_table(env)
+    probe = agent._batch_tensors(demos.sample(agent.batch_size, agent.sequence_length))
+
+    def expert_loss() -> float:
+        with torch.no_grad():
+            return float(agent.model.losses(probe, torch.Generator().manual_seed(0),
+                                            pretrain=True)[0]["expert"])
+
+    before = expert_loss()
+    for _ in range(60):
+        agent.pretrain(demos.sample(agent.batch_size, agent.sequence_length))
+    assert expert_loss() < 0.3 * before, before
+
+
+def test_myoe_pretraining_trains_the_world_model_and_policy_but_not_the_critic():
+    agent = Agent(load_config("tiny", "myoe"), SPEC, seed=0)
+    before = {k: v.clone() for k, v in agent.model.state_dict().items()}
+    metrics = agent.pretrain(random_batch(SPEC, 4, 16, expert_fraction=1.0))
+    after = agent.model.state_dict()
+    changed = {k.split(".")[0] + "." + k.split(".")[1] for k in after
+               if not torch.equal(after[k], before[k])}
+    assert {"wm.encoder", "wm.ssm", "wm.decoder", "ac.policy"} <= changed, changed
+    assert not any(k.startswith("ac.value") for k in changed), changed
+    assert metrics["loss/policy"] == 0.0 and metrics["loss/value"] == 0.0
+    assert "imag/return" not in metrics  # no imagination
+
+
+def test_expert_term_averages_over_its_mask_or_the_whole_batch():
+    batch = random_batch(SPEC, 8, 16, expert_fraction=0.3, seed=4)
+    losses = {}
+    for norm in ("batch", "mask"):
+        agent = Agent(load_config("tiny", "myoe", {"behaviour.expert_norm": norm,
+                                                   "behaviour.expert_sample": False}),
+                      SPEC, seed=0)
+        tensors = agent._batch_tensors(batch)
+        generator = torch.Generator().manual_seed(0)
+        out, metrics = agent.model.losses(tensors, generator)
+        losses[norm] = float(out["expert"].detach())
+        fraction = float(metrics["expert_fraction"])
+    assert 0.0 < fraction < 1.0
+    assert losses["mask"] == pytest.approx(losses["batch"] / fraction, rel=1e-4)
+
+
+def test_expert_term_as_the_demo_actions_negative_log_likelihood():
+    batch = random_batch(SPEC, 8, 16, expert_fraction=0.3, seed=4)
+    out = {}
+    for kind in ("mse", "nll"):
+        agent = Agent(load_config("tiny", "myoe", {"behaviour.expert_loss": kind,
+                                                   "behaviour.expert_norm": "mask"}), SPEC,
+                      seed=0)
+        tensors = agent._batch_tensors(batch)
+        losses, _ = agent.model.losses(tensors, torch.Generator().manual_seed(0))
+        out[kind] = float(losses["expert"].detach())
+    model = agent.model  # the "nll" one: recompute -log pi(a* | s) over the masked rows
+    with torch.no_grad():
+        _, _, seq = model.wm.loss(tensors, model.wm.ssm.initial(8, "cpu"),
+                                  torch.Generator().manual_seed(0))
+        dist = model.ac.dist(model.wm.policy_features(seq, tensors))
+        mask = model._expert_mask(tensors)
+        nll = -(dist.log_prob(tensors["action"]) * mask).sum() / mask.sum()
+    assert out["nll"] == pytest.approx(float(nll), rel=1e-4)
+    assert out["nll"] != pytest.approx(out["mse"], rel=1e-2)
+
+
+def policy_std(agent: Agent, batch: dict) -> float:
+    """The policy's mean std on the rows of a batch (posterior features, as the expert term)."""
+    with torch.no_grad():
+        wm = agent.model.wm
+        _, _, seq = wm.loss(batch, wm.ssm.initial(agent.batch_size, "cpu"),
+                            torch.Generator().manual_seed(0))
+        return float(agent.model.ac.dist(wm.policy_features(seq, batch)).std.mean())
+
+
+def test_mse_std_fits_the_policy_std_that_mse_leaves_at_its_start():
+    env = PointMassEnv(seed=3)
+    demos = demo_table(env)
+    stds = {}
+    for kind in ("mse", "mse_std"):
+        agent = Agent(load_config("tiny", "myoe", {"behaviour.expert_loss": kind}), env.spec,
+                      seed=0)
+        probe = agent._batch_tensors(demos.sample(agent.batch_size, agent.sequence_length))
+        before = policy_std(agent, probe)
+        for _ in range(40):
+            agent.pretrain(demos.sample(agent.batch_size, agent.sequence_length))
+        stds[kind] = (before, policy_std(agent, probe))
+    assert stds["mse"][1] == pytest.approx(stds["mse"][0], abs=0.02), stds  # untrained
+    assert stds["mse_std"][1] < stds["mse_std"][0] - 0.05, stds  # 0.87 -> 0.77 measured
+
+
+def test_latent_obs_policy_reads_the_observation_and_imagines_with_its_reconstruction():
+    agent = Agent(load_config("tiny", "myoe", {"heads.policy_input": "latent_obs"}), SPEC)
+    wm = agent.model.wm
+    state = wm.ssm.initial(2, "cpu")
+    obs = {"state": torch.randn(2, 5), "goal": torch.randn(2, 2)}
+    feat = wm.policy_features(state, obs)
+    assert feat.shape == (2, wm.ssm.policy_size + 7) == (2, wm.policy_size)
+    torch.testing.assert_close(feat[:, -7:], symlog(torch.cat([obs["state"], obs["goal"]], -1)))
+    imagined = wm.policy_features(state)  # no observation: the decoder's reconstruction
+    torch.testing.assert_close(imagined[:, -7:], wm.decoder.mlp(wm.ssm.rep_features(state)))
+    # the observation changes the action at a fixed latent state
+    a = agent.model.ac.dist(feat).mode()
+    obs2 = {k: v + 1.0 for k, v in obs.items()}
+    b = agent.model.ac.dist(wm.policy_features(state, obs2)).mode()
+    assert not torch.allclose(a, b)
+    paper = Agent(load_config("tiny", "myoe", recipe="paper"), SPEC).model.wm
+    assert paper.policy_size == paper.ssm.policy_size
+
+
+def test_obs_policy_reads_the_observation_alone():
+    agent = Agent(load_config("tiny", "myoe", {"heads.policy_input": "obs"}), SPEC)
+    wm = agent.model.wm
+    obs = {"state": torch.randn(2, 5), "goal": torch.randn(2, 2)}
+    state = wm.ssm.initial(2, "cpu")
+    assert wm.policy_size == 7
+    torch.testing.assert_close(wm.policy_features(state, obs),
+                               symlog(torch.cat([obs["state"], obs["goal"]], -1)))
+    torch.testing.assert_close(wm.policy_features(state),
+                               wm.decoder.mlp(wm.ssm.rep_features(state)))
+    # a different recurrent state with the same observation: the same action
+    other = {k: v + 1.0 for k, v in state.items()}
+    a = agent.model.ac.dist(wm.policy_features(state, obs)).mode()
+    b = agent.model.ac.dist(wm.policy_features(other, obs)).mode()
+    torch.testing.assert_close(a, b)
+
+
+def test_train_online_pretrains_on_demos_and_mixes_them_into_main_batches():
+    env = PointMassEnv(seed=5)
+    config = load_config("tiny", "myoe", {"runtime.pretrain_updates": 3,
+                                          "runtime.demo_fraction": 0.25,
+                                          "runtime.train_ratio": 64.0})
+    agent = Agent(config, env.spec, seed=0)
+    seen = {"pretrain": [], "train": []}
+    real_pretrain, real_train = agent.pretrain, agent.train
+
+    def pretrain(batch):
+        seen["pretrain"].append(bool(batch["is_expert"].all()))
+        return real_pretrain(batch)
+
+    def train(batch, positive=None):
+        seen["train"].append(bool(batch["is_expert"][:2].all()))
+        return real_train(batch, positive)
+
+    agent.pretrain, agent.train = pretrain, train
+    result = train_online(agent, env, PointMassExpert(), env_steps=100, demos=2,
+                          progress=False)
+    assert seen["pretrain"] == [True] * 3, "pretraining sees demo-only batches"
+    assert seen["train"] and all(seen["train"]), "the first 2 of 8 sequences are the demos'"
+    assert result.updates == 3 + len(seen["train"])
+
+
+def test_the_policy_term_ramps_in_after_pretraining():
+    config = load_config("tiny", "myoe", {"runtime.pretrain_updates": 2,
+                                          "runtime.policy_warmup": 4})
+    agent = Agent(config, SPEC, seed=0)
+    demos = random_batch(SPEC, 4, 8, expert_fraction=1.0)
+    ramps = [agent.pretrain(demos)["policy_ramp"] for _ in range(2)]
+    ramps += [agent.train(random_batch(SPEC, 4, 8, seed=i))["policy_ramp"] for i in range(5)]
+    assert ramps == [0.0, 0.0, 0.25, 0.5, 0.75, 1.0, 1.0]
+    # at ramp 0 the policy term moves nothing: a pure RL loss leaves the policy as it was
+    fresh = Agent(load_config("tiny", "myoe", {"runtime.pretrain_updates": 5,
+                                               "runtime.policy_warmup": 10,
+                                               "behaviour.expert_scale": 0.0}), SPEC, seed=0)
+    before = {k: v.clone() for k, v in fresh.model.state_dict().items() if "ac.policy" in k}
+    fresh.train(random_batch(SPEC, 4, 8, seed=9))
+    after = fresh.model.state_dict()
+    assert all(torch.equal(after[k], v) for k, v in before.items())
+    assert Agent(load_config("tiny", "myoe", {"runtime.policy_warmup": 0}), SPEC).policy_ramp() \
+        == 1.0
