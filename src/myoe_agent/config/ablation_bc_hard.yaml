@@ -23,3 +23,8 @@ variants:
   # and the policy's std fitted to the clone's miss (the mean's squared error leaves it at 0.89)
   myoe_obs_std: {heads.policy_input: obs, behaviour.expert_loss: mse_std}
   drm_bc_obs_std: {agent: dreamer_bc, heads.policy_input: obs, behaviour.expert_loss: mse_std}
+  # four times the pretraining updates (300 -> 1200): the pretrained observation policy alone
+  # reached 0.55-0.6 of handle-pull after 300 updates and 0.90 after 1200 (a pretrain-only probe)
+  myoe_pre1200: {runtime.pretrain_updates: 1200}
+  drm_bc_pre1200: {agent: dreamer_bc, runtime.pretrain_updates: 1200}
+  mbc_pre1200: {agent: mbc, runtime.pretrain_updates: 1200}
