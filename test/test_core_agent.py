@@ -125,9 +125,13 @@ def test_acting_weights_round_trip_and_mismatches_are_refused():
         assert torch.equal(value, before[key]), "a refused load changed weights"
 
 
+TWOHOT_REPVAL = {"heads.value_loss": "twohot", "heads.reward_loss": "twohot",
+                 "behaviour.repval_scale": 0.3}
+
+
 @pytest.mark.parametrize("name, overrides", [("myoe", {}), ("mbc_vae", {}),
                                              ("ppo_bc", {"ppo.snapshot_every": 2}),
-                                             ("laifo", {})])
+                                             ("laifo", {}), ("myoe", TWOHOT_REPVAL)])
 def test_checkpoint_resumes_bit_for_bit(tmp_path, name, overrides):
     """(ppo_bc with a policy snapshot every 2 updates: the snapshot is part of the state.)"""
     batches = [random_batch(SPEC, 4, 16, seed=i) for i in range(5)]
@@ -181,12 +185,13 @@ def test_joint_positive_update_stacks_the_batches():
         agent.train(random_batch(SPEC, 4, 16), random_batch(SPEC, 4, 8))
 
 
-@pytest.mark.parametrize("agent_name", ["myoe", "mbc_rnn"])
-def test_padded_rows_of_short_episodes_do_not_enter_the_losses(agent_name):
+@pytest.mark.parametrize("agent_name, overrides", [("myoe", {}), ("mbc_rnn", {}),
+                                                   ("myoe", TWOHOT_REPVAL)])
+def test_padded_rows_of_short_episodes_do_not_enter_the_losses(agent_name, overrides):
     """Replay pads sequences of short episodes (real-robot demos are ~10 steps) and marks the
     padding in `valid`: whatever the padding holds, the losses are those of the real rows."""
     spec = PointMassEnv().spec
-    agent = Agent(load_config("tiny", agent_name), spec, seed=0)
+    agent = Agent(load_config("tiny", agent_name, overrides), spec, seed=0)
     batch = random_batch(spec, 3, 8)
     batch["is_expert"][:] = True
     valid = np.ones((3, 8), bool)

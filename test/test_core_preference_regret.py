@@ -25,6 +25,9 @@ class ProbeReward(nn.Module):
     def forward(self, feat):
         return feat[..., self.index:self.index + 1]
 
+    def mean(self, out):  # as the "mse" reward head reads its output
+        return out.squeeze(-1).float()
+
 
 def controlled_model(regret_scale=1.0):
     config = load_config("tiny", overrides={"behaviour.regret_scale": regret_scale})
@@ -67,7 +70,7 @@ def test_case1_deviating_from_good_preferences_lowers_the_intrinsic_reward():
 def test_case1_following_preferences_gets_the_higher_return_and_advantage():
     model = controlled_model()
     traj = trajectory(model.wm.ssm, rep_good=[True, False], pref_good=[True, True])
-    losses, metrics = model.ac.imagination_losses(traj, model.wm, torch.ones(N))
+    losses, metrics, _ = model.ac.imagination_losses(traj, model.wm, torch.ones(N))
     assert torch.isfinite(metrics["imag/return"]) and losses["policy"].shape == (N, H)
     parts = model.ac.trajectory_rewards(traj, model.wm)
     values = torch.zeros(N, H + 1)

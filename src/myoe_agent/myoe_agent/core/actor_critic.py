@@ -17,7 +17,8 @@ from myoe_agent.core.config import BehaviourConfig, HeadsConfig
 from myoe_agent.core.distributions import BoundedNormal
 from myoe_agent.core.networks import MLP
 from myoe_agent.core.preference_regret import intrinsic_reward, preference_regret
-from myoe_agent.core.returns import gae
+from myoe_agent.core.returns import gae, replay_returns
+from myoe_agent.core.scalar_heads import value_head
 
 Tensor = torch.Tensor
 
@@ -68,7 +69,7 @@ class ActorCritic(nn.Module):
         self.cfg, self.heads = cfg, heads
         kw = dict(norm=heads.norm, act=heads.act)
         self.policy = MLP(policy_size, heads.units, heads.layers, 2 * action_dim, **kw)
-        self.value = MLP(value_size, heads.units, heads.layers, 1, out_scale=0.0, **kw)
+        self.value = value_head(value_size, heads)  # heads.value_loss: mse or twohot
         self.slow_value = copy.deepcopy(self.value).requires_grad_(False)
         self.retnorm = ReturnNormalizer()
 
@@ -108,17 +109,31 @@ class ActorCritic(nn.Module):
                                          cfg.state_entropy_scale)
         return out
 
+    def critic(self, feat: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """The value head's raw output, its prediction V and the target network's V' (no
+        gradient) on features [..., F]."""
+        out = self.value(feat)
+        with torch.no_grad():
+            slow = self.slow_value.mean(self.slow_value(feat))
+        return out, self.value.mean(out), slow
+
+    def value_loss(self, out: Tensor, ret: Tensor, slow: Tensor) -> Tensor:
+        """Eq. 12: the critic's loss to sg(G) plus alpha times its loss to sg(V'), per state;
+        with the "mse" head 0.5 ||V - sg(G)||^2 + alpha 0.5 ||V - sg(V')||^2."""
+        return self.value.loss(out, ret.detach()) + self.cfg.slow_value_reg * self.value.loss(
+            out, slow.detach())
+
     def imagination_losses(self, traj: dict[str, Tensor], wm,
-                           start_cont: Tensor) -> tuple[dict, dict]:
-        """Policy and value losses [N, H] on an imagined trajectory (see imagination.py)."""
+                           start_cont: Tensor) -> tuple[dict, dict, Tensor]:
+        """Policy and value losses [N, H] on an imagined trajectory (see imagination.py), and
+        the lambda-returns G_0 [N] of its start states (the replay value loss's bootstrap)."""
         cfg, ssm = self.cfg, wm.ssm
         parts = self.trajectory_rewards(traj, wm)
         rep = ssm.rep_features(traj)
         with torch.no_grad():
             discount = cfg.discount * parts["cont"]
             alive = torch.cat([start_cont.unsqueeze(1), parts["cont"][:, :-1]], 1).cumprod(1)
-            slow = self.slow_value(rep).squeeze(-1).float()
-        value = self.value(rep).squeeze(-1).float()
+        out, value, slow = self.critic(rep)
         target = slow if cfg.slow_target else value.detach()
         advantage, ret = gae(parts["reward"], target, discount, cfg.lam)  # eq. 10-11
         scale = self.retnorm.observe(ret) if cfg.return_norm else torch.ones(())
@@ -128,8 +143,7 @@ class ActorCritic(nn.Module):
         ent = dist.entropy()
         losses = {
             "policy": -alive * (logp * advantage.detach() + cfg.actor_entropy * ent),  # eq. 13
-            "value": alive * 0.5 * ((value[:, :-1] - ret.detach()) ** 2 + cfg.slow_value_reg
-                                    * (value[:, :-1] - slow[:, :-1]) ** 2),  # eq. 12
+            "value": alive * self.value_loss(out[:, :-1], ret, slow[:, :-1]),  # eq. 12
         }
         metrics = {"imag/reward": parts["reward"].mean(),
                    "imag/reward_rep": parts["reward_rep"].mean(), "imag/return": ret.mean(),
@@ -140,7 +154,32 @@ class ActorCritic(nn.Module):
             metrics["imag/reward_pref"] = parts["reward_pref"].mean()
             metrics["imag/regret"] = preference_regret(parts["reward_rep"],
                                                        parts["reward_pref"]).mean()
-        return losses, metrics
+        return losses, metrics, ret[:, 0].detach()
+
+    def replay_value_loss(self, feat: Tensor, batch: dict[str, Tensor], start_return: Tensor,
+                          start_index: Tensor) -> tuple[Tensor, dict]:
+        """The reference's replay value loss ("repval"; the paper has none): eq. 12 on the
+        replayed posterior states s_t of a batch [B, T], toward lambda-returns of the real
+        rewards along the sequence (eq. 11, lambda cut at episode ends) that bootstrap with the
+        imagination's G_0 [N] from the states it started from (flat indices `start_index` into
+        B*T; reference: every state), and with the target value elsewhere (the imagination
+        starts from behaviour.imag_starts states only). Features are fixed inputs unless
+        behaviour.repval_grad_to_model. Returns the mean over real rows and metrics."""
+        cfg = self.cfg
+        feat = feat if cfg.repval_grad_to_model else feat.detach()
+        out, value, slow = self.critic(feat)
+        valid = batch["valid"]
+        with torch.no_grad():
+            boot = (slow if cfg.slow_target else value).detach().flatten()
+            boot = boot.index_copy(0, start_index, start_return.float()).view_as(value)
+            ret, weight = replay_returns(batch["reward"], boot, batch["is_last"],
+                                         batch["is_terminal"], valid, cfg.discount, cfg.lam)
+        per_state = weight * self.value_loss(out[:, :-1], ret, slow[:, :-1])  # eq. 12
+        loss = per_state.sum() / valid[:, :-1].sum().clamp(min=1)
+        rows = weight.sum().clamp(min=1.0)
+        metrics = {"repval/return": (weight * ret).sum() / rows,
+                   "repval/value": (weight * value[:, :-1].detach()).sum() / rows}
+        return loss, metrics
 
     def expert_loss(self, feat: Tensor, action: Tensor, mask: Tensor,
                     generator: torch.Generator | None) -> Tensor:

@@ -85,7 +85,14 @@ class HeadsConfig:
     decoder_units: int = 256
     decoder_layers: int = 2
     decode_images: bool = True
-    reward_loss: str = "mse"  # "mse" or "symlog_mse"
+    # the reward head (eq. 4d) and the critic (eq. 12): "mse" (the paper's squared errors),
+    # reward also "symlog_mse"; "twohot", the reference's (DreamerV3's) categorical over
+    # symlog-spaced bins with two-hot targets (core/twohot.py), which fits returns of a few
+    # hundred in the updates a run has
+    reward_loss: str = "mse"
+    value_loss: str = "mse"
+    twohot_bins: int = 255  # reference: 255 bins over [-20, 20] in symlog space
+    twohot_limit: float = 20.0
     # what the policy reads: "latent", [h, s^o, s^p] (paper eq. 8); "latent_obs", that plus
     # the (symlog) vector observation: the observed one where there is one (acting, replayed
     # rows), the decoder's stop-gradient reconstruction from [h, s^o] in imagined states
@@ -146,6 +153,11 @@ class BehaviourConfig:
     slow_value_reg: float = 1.0  # eq. 12 alpha (paper gives no value; reference 1.0)
     slow_value_rate: float = 0.02  # EMA rate of the target value network
     slow_target: bool = False  # bootstrap TD with V' (reference) instead of V (paper eq. 10)
+    # the reference's replay value loss ("repval", scale 0.3; the paper has none): the critic
+    # also fits lambda-returns of the real rewards along the replayed posterior sequence,
+    # bootstrapped from the imagination's returns (actor_critic.replay_value_loss). 0: off
+    repval_scale: float = 0.0
+    repval_grad_to_model: bool = False  # DreamerV3's repval_grad: the term also trains the WM
     return_norm: bool = True  # DreamerV3 percentile scaling of advantages (reference)
     policy_scale: float = 1.0
     value_scale: float = 1.0
@@ -475,7 +487,8 @@ def _validate(c: AgentConfig) -> None:
     _check_choice("ssm.posterior", c.ssm.posterior, ("filter", "absolute"))
     if c.ssm.core == "torch_gru" and c.ssm.blocks != 1:
         raise ValueError("ssm.core 'torch_gru' has no blocks; set ssm.blocks to 1")
-    _check_choice("heads.reward_loss", c.heads.reward_loss, ("mse", "symlog_mse"))
+    _check_choice("heads.reward_loss", c.heads.reward_loss, ("mse", "symlog_mse", "twohot"))
+    _validate_critic(c)
     _check_choice("heads.policy_input", c.heads.policy_input, ("latent", "latent_obs", "obs"))
     _check_choice("wm_loss.distance", c.wm_loss.distance, ("mse", "neg_cosine", "l1"))
     _check_choice("wm_loss.distance_form", c.wm_loss.distance_form, ("paper", "reference"))
@@ -516,3 +529,13 @@ def _validate(c: AgentConfig) -> None:
         raise ValueError(f"ssm.unimix must lie in [0, 1), got {c.ssm.unimix}")
     if c.optim.lr <= 0:
         raise ValueError(f"optim.lr must be positive, got {c.optim.lr}")
+
+
+def _validate_critic(c: AgentConfig) -> None:
+    """The reward and value heads' kinds and bins, and the replay value loss's scale."""
+    _check_choice("heads.value_loss", c.heads.value_loss, ("mse", "twohot"))
+    if c.heads.twohot_bins < 2 or not c.heads.twohot_limit > 0:
+        raise ValueError(f"heads.twohot_bins must be >= 2 and heads.twohot_limit positive, got "
+                         f"{c.heads.twohot_bins} and {c.heads.twohot_limit}")
+    if c.behaviour.repval_scale < 0:
+        raise ValueError(f"behaviour.repval_scale must be >= 0, got {c.behaviour.repval_scale}")

@@ -49,6 +49,8 @@ class MYOEModel(nn.Module):
                   "policy": b.policy_scale, "value": b.value_scale, "expert": b.expert_scale}
         if self.wm.ssm.preference:
             scales.update(prefdyn=w.prefdyn, prefrep=w.prefrep, dist=w.dist, mixture=w.mixture)
+        if b.repval_scale > 0:
+            scales["repval"] = b.repval_scale
         return scales
 
     def initial_state(self, batch: int, device: torch.device | str) -> State:
@@ -82,13 +84,10 @@ class MYOEModel(nn.Module):
         if pretrain:
             zero = batch["reward"].new_zeros(())
             losses.update(policy=zero, value=zero)
+            if self.cfg.behaviour.repval_scale > 0:
+                losses["repval"] = zero
         else:
-            start, query, start_cont = self._starts(seq, batch, generator)
-            traj = imagine(ssm, self.ac.dist, start, query, self.cfg.behaviour.horizon,
-                           self.action_dim, generator, features=self.wm.policy_features)
-            ac_losses, ac_metrics = self.ac.imagination_losses(traj, self.wm, start_cont)
-            losses.update({k: v.mean() for k, v in ac_losses.items()})
-            metrics.update(ac_metrics)
+            losses.update(self._behaviour_losses(seq, batch, generator, metrics))
         feat = self.wm.policy_features(seq, batch)
         if not self.cfg.behaviour.bc_grad_to_model:
             feat = feat.detach()
@@ -101,23 +100,43 @@ class MYOEModel(nn.Module):
         metrics["expert_fraction"] = mask.mean()
         return losses, metrics
 
+    def _behaviour_losses(self, seq: dict, batch: dict, generator: torch.Generator | None,
+                          metrics: dict) -> dict[str, Tensor]:
+        """The actor-critic's losses on trajectories imagined from the replayed states (eq.
+        8-13b) and, with behaviour.repval_scale, the replay value loss; adds their metrics."""
+        ssm = self.wm.ssm
+        start, query, start_cont, index = self._starts(seq, batch, generator)
+        traj = imagine(ssm, self.ac.dist, start, query, self.cfg.behaviour.horizon,
+                       self.action_dim, generator, features=self.wm.policy_features)
+        ac_losses, ac_metrics, start_return = self.ac.imagination_losses(traj, self.wm,
+                                                                         start_cont)
+        losses = {k: v.mean() for k, v in ac_losses.items()}
+        metrics.update(ac_metrics)
+        if self.cfg.behaviour.repval_scale > 0:
+            losses["repval"], repval_metrics = self.ac.replay_value_loss(
+                ssm.rep_features(seq), batch, start_return, index)
+            metrics.update(repval_metrics)
+        return losses
+
     def _starts(self, seq: dict, batch: dict, generator: torch.Generator | None):
-        """Replayed posterior states to imagine from (all B*T, or a random subset)."""
+        """Replayed posterior states to imagine from (all B*T, or a random subset), with their
+        continuation flags and their flat indices into B*T."""
         keys = self.wm.ssm.state_keys
         flat = {k: seq[k].detach().flatten(0, 1) for k in keys}
         query = seq["query"].detach().flatten(0, 1)
         cont = 1.0 - batch["is_terminal"].float().flatten(0, 1)
         valid = batch["valid"].flatten()
+        where = torch.arange(valid.numel(), device=valid.device)
         if not bool(valid.all()):  # padded rows of short episodes are no states to start from
             flat = {key: v[valid] for key, v in flat.items()}
-            query, cont = query[valid], cont[valid]
+            query, cont, where = query[valid], cont[valid], where[valid]
         n, k = query.shape[0], self.cfg.behaviour.imag_starts
         if 0 < k < n:
             index = torch.randperm(n, generator=generator, device=generator.device
                                    if generator is not None else "cpu")[:k].to(query.device)
             flat = {key: v[index] for key, v in flat.items()}
-            query, cont = query[index], cont[index]
-        return flat, query, cont
+            query, cont, where = query[index], cont[index], where[index]
+        return flat, query, cont, where
 
     def _expert_mask(self, batch: dict[str, Tensor]) -> Tensor:
         """m_tau of eq. 13c: expert steps (paper), or expert and successful-trajectory steps;

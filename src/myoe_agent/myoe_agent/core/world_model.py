@@ -13,10 +13,11 @@ from torch import nn
 
 from myoe_agent.core import world_model_loss as wml
 from myoe_agent.core.config import AgentConfig
-from myoe_agent.core.distributions import symexp, symlog
+from myoe_agent.core.distributions import symlog
 from myoe_agent.core.encoder import ObservationDecoder, ObservationEncoder, QueryEncoder
 from myoe_agent.core.networks import MLP
 from myoe_agent.core.qmop_ssm import QMoPSSM, State
+from myoe_agent.core.scalar_heads import reward_head
 from myoe_agent.core.spec import RobotSpec
 
 Tensor = torch.Tensor
@@ -33,7 +34,7 @@ class WorldModel(nn.Module):
         self.ssm = QMoPSSM(cfg.ssm, self.encoder.out_size, self.query.out_size, spec.action_dim)
         feat, h = self.ssm.rep_size, cfg.heads
         self.decoder = ObservationDecoder(spec, feat, cfg.encoder, h, goal_images, last)
-        self.reward = MLP(feat, h.units, h.layers, 1, norm=h.norm, act=h.act, out_scale=0.0)
+        self.reward = reward_head(feat, h)  # heads.reward_loss: mse, symlog_mse or twohot
         self.cont = MLP(feat, h.units, h.layers, 1, norm=h.norm, act=h.act)
 
     @property
@@ -85,8 +86,7 @@ class WorldModel(nn.Module):
 
     def reward_value(self, feat: Tensor) -> Tensor:
         """The shared reward head's prediction r = E[p(r | s, h)] (eq. 9: r^o and r^p)."""
-        pred = self.reward(feat).squeeze(-1).float()
-        return symexp(pred) if self.cfg.heads.reward_loss == "symlog_mse" else pred
+        return self.reward.mean(self.reward(feat))
 
     def continue_prob(self, feat: Tensor) -> Tensor:
         return torch.sigmoid(self.cont(feat).squeeze(-1).float())
@@ -106,7 +106,7 @@ class WorldModel(nn.Module):
         recon = self.decoder.losses(feat.flatten(0, 1), {k: v.flatten(0, 1)
                                                          for k, v in obs.items()})
         losses["rec"] = sum(recon.values()).reshape(b, t)  # eq. 4b
-        losses["rew"] = self._reward_loss(feat, batch["reward"])  # eq. 4d
+        losses["rew"] = self.reward.loss(self.reward(feat), batch["reward"])  # eq. 4d
         target = 1.0 - batch["is_terminal"].float()
         losses["con"] = F.binary_cross_entropy_with_logits(
             self.cont(feat).squeeze(-1).float(), target, reduction="none")
@@ -119,13 +119,6 @@ class WorldModel(nn.Module):
         metrics["prior_entropy"] = lat.dist(seq["prior"]).entropy().mean()
         metrics["post_entropy"] = lat.dist(seq["post"]).entropy().mean()
         return losses, metrics, seq
-
-    def _reward_loss(self, feat: Tensor, reward: Tensor) -> Tensor:
-        pred = self.reward(feat).squeeze(-1).float()
-        target = reward.float()
-        if self.cfg.heads.reward_loss == "symlog_mse":
-            target = symlog(target)
-        return (pred - target) ** 2
 
     def _preference_losses(self, seq: dict, rho: Tensor,
                            generator: torch.Generator | None) -> dict[str, Tensor]:
