@@ -23,3 +23,11 @@ variants:
   # and the policy's std fitted to the clone's miss (the mean's squared error leaves it at 0.89)
   myoe_obs_std: {heads.policy_input: obs, behaviour.expert_loss: mse_std}
   drm_bc_obs_std: {agent: dreamer_bc, heads.policy_input: obs, behaviour.expert_loss: mse_std}
+  # a critic and reward head that fit returns of about -200 in a run's ~1,500 updates (issue 13):
+  # the reference's two-hot symlog heads, and with its replay value loss (scale 0.3)
+  myoe_twohot: {heads.value_loss: twohot, heads.reward_loss: twohot}
+  myoe_twohot_repval: {heads.value_loss: twohot, heads.reward_loss: twohot,
+                       behaviour.repval_scale: 0.3}
+  drm_bc_twohot: {agent: dreamer_bc, heads.value_loss: twohot, heads.reward_loss: twohot}
+  drm_bc_twohot_repval: {agent: dreamer_bc, heads.value_loss: twohot, heads.reward_loss: twohot,
+                         behaviour.repval_scale: 0.3}
