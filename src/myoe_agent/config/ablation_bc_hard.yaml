@@ -28,3 +28,17 @@ variants:
   myoe_pre1200: {runtime.pretrain_updates: 1200}
   drm_bc_pre1200: {agent: dreamer_bc, runtime.pretrain_updates: 1200}
   mbc_pre1200: {agent: mbc, runtime.pretrain_updates: 1200}
+  # a critic and reward head that fit returns of about -200 in a run's ~1,500 updates (issue 13):
+  # the reference's two-hot symlog heads, and with its replay value loss (scale 0.3)
+  myoe_twohot: {heads.value_loss: twohot, heads.reward_loss: twohot}
+  myoe_twohot_repval: {heads.value_loss: twohot, heads.reward_loss: twohot,
+                       behaviour.repval_scale: 0.3}
+  drm_bc_twohot: {agent: dreamer_bc, heads.value_loss: twohot, heads.reward_loss: twohot}
+  drm_bc_twohot_repval: {agent: dreamer_bc, heads.value_loss: twohot, heads.reward_loss: twohot,
+                         behaviour.repval_scale: 0.3}
+  # both: the 1200-update pretraining and a critic that can fit the returns
+  myoe_pre1200_twohot_repval: {runtime.pretrain_updates: 1200, heads.value_loss: twohot,
+                               heads.reward_loss: twohot, behaviour.repval_scale: 0.3}
+  drm_bc_pre1200_twohot_repval: {agent: dreamer_bc, runtime.pretrain_updates: 1200,
+                                 heads.value_loss: twohot, heads.reward_loss: twohot,
+                                 behaviour.repval_scale: 0.3}
