@@ -6,7 +6,9 @@ With the demo bootstrap (config runtime.pretrain_updates, runtime.demo_fraction)
 with a pretraining phase on demo-only batches (the replay's "expert" table) and publishes its
 first weights after it (actors wait for them); every main batch then carries demo sequences.
 
-Training runs in a thread of its own; the executor keeps serving ROS meanwhile.
+Training runs in a thread of its own; the executor keeps serving ROS meanwhile. The batches of
+the next `prefetch_depth` updates are sampled in another thread while one update trains
+(core.prefetch; 0: sampled between updates), so the learner does not wait for DDS.
   cli  replay/sample, replay/stats        pub  policy_weights (myoe_msgs/PolicyWeights)
   cli  get_spec (the robot, or spec_file) srv  learner/stats (myoe_msgs/Stats)
 """
@@ -29,10 +31,11 @@ from rclpy.task import Future
 from myoe_agent import conversions
 from myoe_agent.core import weights_codec
 from myoe_agent.core.checkpoint_dir import CheckpointDir
-from myoe_agent.core.demo_mix import demo_rows, mix_demos
+from myoe_agent.core.demo_mix import demo_rows
 from myoe_agent.core.metrics_log import MetricsLog, RateMeter, format_duration
-from myoe_agent.core.replay.server import NO_DEMOS
+from myoe_agent.core.prefetch import Prefetcher
 from myoe_agent.core.spec import RobotSpec
+from myoe_agent.core.update_batches import NoDemos, ReplayBatches
 from myoe_agent.nodes import params, qos
 from myoe_agent.nodes.spin import spin
 
@@ -54,6 +57,12 @@ class LearnerNode(Node):
                                           "updates (0: until shut down); sets the ETA")
         self.use_positive = params.declare(self, "use_positive_table", True, "one update on a "
                                            "batch of the positive table per step (reference)")
+        self.prefetch_depth = params.declare(self, "prefetch_depth", 2, "updates whose batches "
+                                             "are sampled while one trains (0: sampled between "
+                                             "updates); each prefetched main batch counts "
+                                             "against the replay's train ratio when sampled")
+        if self.prefetch_depth < 0:
+            raise ValueError(f"prefetch_depth must be >= 0, got {self.prefetch_depth}")
         self.log_every_s = params.declare(self, "log_every_s", 10.0, "seconds between "
                                           "progress lines and metric rows")
         self.tensorboard = params.declare(self, "tensorboard", True, "write TensorBoard logs")
@@ -69,7 +78,7 @@ class LearnerNode(Node):
         self.agent = None
         self.version = 0
         self.counters = {"updates": 0, "skipped_updates": 0, "not_ready": 0,
-                         "pretrain_updates": 0, "demo_sequences": 0}
+                         "pretrain_updates": 0, "demo_sequences": 0, "batch_wait_s": 0.0}
         self.replay_stats: dict[str, float] = {}
         group = ReentrantCallbackGroup()
         self.cli_sample = self.create_client(Sample, f"{replay}/sample", callback_group=group)
@@ -130,6 +139,21 @@ class LearnerNode(Node):
         """Pretraining updates still to do (a run resumed in the middle of them goes on)."""
         return max(self.agent.config.runtime.pretrain_updates - self.agent.step, 0)
 
+    def stopping(self) -> bool:
+        """Told to stop, or the context is shut down (Ctrl-C reaches rclpy before the node)."""
+        return self._stop.is_set() or not self.context.ok()
+
+    def prefetcher(self, fetch, phase: str) -> Prefetcher:
+        """Batches fetched ahead by `fetch` (ReplayBatches.demos or .update) for one phase."""
+        return Prefetcher(fetch, self.prefetch_depth, name=f"prefetch-{phase}")
+
+    def replay_batches(self) -> ReplayBatches:
+        runtime = self.agent.config.runtime
+        return ReplayBatches(
+            self.sample, self.agent.batch_size,
+            demo_rows(self.agent.batch_size, runtime.demo_fraction), self.use_positive,
+            lambda why: self.get_logger().warning(f"no demo sequences in main batches: {why}"))
+
     def pretrain(self) -> None:
         """The demo bootstrap's first phase: updates on demo-only batches, then the first
         weights. Without demos in the replay it says so and goes on to online training."""
@@ -139,67 +163,39 @@ class LearnerNode(Node):
         log = MetricsLog(self.run_dir, name="pretrain", tensorboard=False)  # own columns
         self.get_logger().info(f"pretraining on the demonstrations: {self.pretraining_left()} "
                                f"of {total} updates before the first weights")
-        while self.pretraining_left() and not self._stop.is_set():
-            demos, why = self.sample("expert", self.agent.batch_size)
-            if demos is None:
-                if NO_DEMOS in why:
-                    self.get_logger().warning(f"pretraining skipped: {why}")
-                    break
-                continue
-            metrics = self.agent.pretrain(demos)
-            self.counters["pretrain_updates"] += 1
-            self.counters["updates"] = self.agent.step
-            now = time.monotonic()
-            if now - last_log >= self.log_every_s:
-                per_s = rate.update(self.agent.step, now)
-                eta = format_duration(self.pretraining_left() / per_s) if per_s > 0 else "?"
-                self.get_logger().info(f"pretrain {self.agent.step}/{total} | {per_s:.2f} upd/s"
-                                       f" | expert {metrics.get('loss/expert', float('nan')):.3g}"
-                                       f" | ETA {eta}")
-                log.write(self.agent.step, {**metrics, "updates_per_s": per_s})
-                last_log = now
-        log.close()
-        if not self._stop.is_set():
+        try:
+            with self.prefetcher(self.replay_batches().demos, "pretrain") as batches:
+                while self.pretraining_left() and not self.stopping():
+                    demos = self.next_batches(batches)
+                    if demos is None:
+                        continue
+                    metrics = self.agent.pretrain(demos)
+                    self.counters["pretrain_updates"] += 1
+                    self.counters["updates"] = self.agent.step
+                    now = time.monotonic()
+                    if now - last_log >= self.log_every_s:
+                        per_s = rate.update(self.agent.step, now)
+                        eta = format_duration(self.pretraining_left() / per_s) if per_s > 0 \
+                            else "?"
+                        self.get_logger().info(
+                            f"pretrain {self.agent.step}/{total} | {per_s:.2f} upd/s | expert "
+                            f"{metrics.get('loss/expert', float('nan')):.3g} | ETA {eta}")
+                        log.write(self.agent.step, {**metrics, "updates_per_s": per_s})
+                        last_log = now
+        except NoDemos as why:
+            self.get_logger().warning(f"pretraining skipped: {why}")
+        finally:
+            log.close()
+        if not self.stopping():
             self.get_logger().info(f"pretraining done at update {self.agent.step}; publishing "
                                    f"the first weights")
             self.publish_weights()
 
     def train_loop(self) -> None:
-        batch_size = self.agent.batch_size
-        mixed = demo_rows(batch_size, self.agent.config.runtime.demo_fraction)
         try:
             if self.pretraining_left():
                 self.pretrain()
-            rate, last_log, last_ckpt = RateMeter(), time.monotonic(), time.monotonic()
-            while not self._stop.is_set():
-                if self.max_updates and self.agent.step >= self.max_updates:
-                    break
-                batch, _ = self.sample("main", batch_size)
-                if batch is None:
-                    continue
-                if mixed:
-                    demos, why = self.sample("expert", mixed)
-                    if demos is None and NO_DEMOS in why:
-                        self.get_logger().warning(f"no demo sequences in main batches: {why}")
-                        mixed = 0
-                    elif demos is not None:
-                        batch = mix_demos(batch, demos)
-                        self.counters["demo_sequences"] += mixed
-                positive = self.sample("positive", batch_size, wait=0.0)[0] \
-                    if self.use_positive else None
-                metrics = self.agent.train(batch, positive)
-                self.counters["updates"] = self.agent.step
-                if metrics.get("skipped", 0.0):
-                    self.counters["skipped_updates"] += 1
-                if self.agent.step % self.publish_every == 0:
-                    self.publish_weights()
-                now = time.monotonic()
-                if now - last_ckpt >= self.checkpoint_every_s:
-                    self.save_checkpoint()
-                    last_ckpt = now
-                if now - last_log >= self.log_every_s:
-                    self.log_progress(metrics, rate.update(self.agent.step, now))
-                    last_log = now
+            self.train_online()
         except Exception as err:  # noqa: BLE001 - a dead training thread must be loud
             if rclpy.ok(context=self.context):
                 self.fail(f"training stopped: {type(err).__name__}: {err}")
@@ -217,31 +213,68 @@ class LearnerNode(Node):
         if not self.finished.done():
             self.finished.set_result(True)
 
-    def sample(self, table: str, batch_size: int, wait: float = 1.0):
+    def train_online(self) -> None:
+        rate, last_log, last_ckpt = RateMeter(), time.monotonic(), time.monotonic()
+        waited = self.counters["batch_wait_s"]
+        with self.prefetcher(self.replay_batches().update, "online") as prefetch:
+            while not self.stopping():
+                if self.max_updates and self.agent.step >= self.max_updates:
+                    break
+                batches = self.next_batches(prefetch)
+                if batches is None:
+                    continue
+                metrics = self.agent.train(batches.main, batches.positive)
+                self.counters["updates"] = self.agent.step
+                self.counters["demo_sequences"] += batches.demo_sequences
+                if metrics.get("skipped", 0.0):
+                    self.counters["skipped_updates"] += 1
+                if self.agent.step % self.publish_every == 0:
+                    self.publish_weights()
+                now = time.monotonic()
+                if now - last_ckpt >= self.checkpoint_every_s:
+                    self.save_checkpoint()
+                    last_ckpt = now
+                if now - last_log >= self.log_every_s:
+                    wait = (self.counters["batch_wait_s"] - waited) / (now - last_log)
+                    self.log_progress(metrics, rate.update(self.agent.step, now), wait)
+                    last_log, waited = now, self.counters["batch_wait_s"]
+
+    def next_batches(self, prefetch: Prefetcher):
+        """prefetch.get(), counting the time the training thread waited for it."""
+        before = prefetch.waited_s
+        try:
+            return prefetch.get()
+        finally:
+            self.counters["batch_wait_s"] += prefetch.waited_s - before
+
+    def sample(self, table: str, batch_size: int, wait: float, cancel: threading.Event):
         """(a batch of `table`'s sequences of the agent's length, "") or (None, why not);
-        a miss of "main" or "expert" (the training thread waits on those) pauses 0.2 s."""
+        a miss of "main" or "expert" pauses 0.2 s (or until `cancel`)."""
         request = Sample.Request(table=table, batch_size=batch_size,
                                  sequence_length=self.agent.sequence_length, timeout_s=wait)
-        answer = self.call(self.cli_sample, request, timeout=wait + 30.0)
+        answer = self.call(self.cli_sample, request, wait + 30.0, cancel)
         if answer is None or not answer.ready:
-            if table == "main":
+            if table == "main" and not cancel.is_set():
                 self.counters["not_ready"] += 1
             if table != "positive":
-                self._stop.wait(0.2)
+                cancel.wait(0.2)
             return None, answer.message if answer is not None else "no answer"
         return conversions.tensors_to_arrays(answer.batch.tensors), ""
 
-    def call(self, client, request, timeout: float):
-        """A service call from the training thread that gives up on shutdown or timeout."""
+    def call(self, client, request, timeout: float, cancel: threading.Event):
+        """A service call from the training or prefetch thread; None once `cancel` is set, the
+        node stops or `timeout` passes, and then no request is left pending."""
+        if cancel.is_set() or self.stopping():
+            return None
         if not client.service_is_ready():
-            self._stop.wait(0.5)
+            cancel.wait(0.5)
             return None
         done = threading.Event()
         future = client.call_async(request)
         future.add_done_callback(lambda _: done.set())
         end = time.monotonic() + timeout
         while not done.wait(0.1):
-            if self._stop.is_set() or time.monotonic() > end:
+            if cancel.is_set() or self.stopping() or time.monotonic() > end:
                 client.remove_pending_request(future)
                 return None
         return future.result()
@@ -261,7 +294,9 @@ class LearnerNode(Node):
         self.checkpoints.commit(path)
         self.get_logger().info(f"checkpoint {path.name} at update {self.agent.step}")
 
-    def log_progress(self, metrics: dict[str, float], rate: float) -> None:
+    def log_progress(self, metrics: dict[str, float], rate: float, wait: float) -> None:
+        """A progress line and a metrics row; `wait`: the share of the time since the last one
+        that training waited for batches."""
         future = self.cli_stats.call_async(Stats.Request()) if self.cli_stats.service_is_ready() \
             else None
         if future is not None:
@@ -272,9 +307,10 @@ class LearnerNode(Node):
             eta = f" | ETA {format_duration((self.max_updates - self.agent.step) / rate)}"
         losses = " ".join(f"{k.split('/')[-1]} {v:.3g}" for k, v in list(metrics.items())[:4])
         steps = int(self.replay_stats.get("steps", 0))
-        self.get_logger().info(f"update {self.agent.step} | {rate:.2f} upd/s | replay {steps} "
-                               f"steps | {losses}{eta}")
+        self.get_logger().info(f"update {self.agent.step} | {rate:.2f} upd/s | waiting for data "
+                               f"{100 * wait:.0f}% | replay {steps} steps | {losses}{eta}")
         self.metrics.write(self.agent.step, {**metrics, "updates_per_s": rate,
+                                             "batch_wait_fraction": wait,
                                              "replay_steps": float(steps)})
 
     def stop(self) -> None:
