@@ -32,6 +32,7 @@ setup(
             'record_demos = myoe_agent.tools.record_demos:main',
             'bench_agent = myoe_agent.tools.bench_agent:main',
             'bench_graph = myoe_agent.tools.bench_graph:main',
+            'bench_learner = myoe_agent.tools.bench_learner:main',
             'bench_replay = myoe_agent.tools.bench_replay:main',
             'evaluate = myoe_agent.tools.evaluate:main',
             'sweep = myoe_agent.tools.sweep:main',

@@ -12,7 +12,10 @@ Sections, each figure beside the baseline it is a ratio to, measured in the same
      (bench_replay, as a subprocess);
   5. scaling: updates/s against batch size (cpu preset) and torch threads (tiny, cpu),
      updates/s and latency against image size (pixels_cpu), graph env steps/s against the
-     number of actors (tiny preset).
+     number of actors (tiny preset);
+  6. learner in the graph: updates/s of the learner node sampling the replay server over DDS
+     (a filled replay), prefetching and not, against the same learner on in-process batches
+     (bench_learner).
 The defaults keep the whole run under 10 minutes on 2 CPU cores; --seconds and --updates trade
 time for precision. The load average is printed with each section: on a shared machine the
 figures move with it.
@@ -275,8 +278,16 @@ def scaling(report: Report, args: argparse.Namespace) -> None:
                    f"{speeds[n].mean / speeds[1].mean:.2f}")
 
 
+def learner_graph(report: Report, args: argparse.Namespace) -> None:
+    from myoe_agent.tools import bench_learner
+
+    report.section(f"6. learner in the graph (learner + replay_server processes over DDS) "
+                   f"against in-process batches, preset {args.preset}")
+    bench_learner.run(report.say, args.preset, args.seconds)
+
+
 SECTIONS = {"loop": closed_loop, "latency": latency, "learner": learner, "replay": replay,
-            "scaling": scaling}
+            "scaling": scaling, "learner_graph": learner_graph}
 
 
 def main(argv: list[str] | None = None) -> int:
