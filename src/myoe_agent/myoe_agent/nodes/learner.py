@@ -78,7 +78,8 @@ class LearnerNode(Node):
         self.agent = None
         self.version = 0
         self.counters = {"updates": 0, "skipped_updates": 0, "not_ready": 0,
-                         "pretrain_updates": 0, "demo_sequences": 0, "batch_wait_s": 0.0}
+                         "pretrain_updates": 0, "demo_sequences": 0, "batch_wait_s": 0.0,
+                         "train_s": 0.0}
         self.replay_stats: dict[str, float] = {}
         group = ReentrantCallbackGroup()
         self.cli_sample = self.create_client(Sample, f"{replay}/sample", callback_group=group)
@@ -223,7 +224,9 @@ class LearnerNode(Node):
                 batches = self.next_batches(prefetch)
                 if batches is None:
                     continue
+                start = time.monotonic()
                 metrics = self.agent.train(batches.main, batches.positive)
+                self.counters["train_s"] += time.monotonic() - start
                 self.counters["updates"] = self.agent.step
                 self.counters["demo_sequences"] += batches.demo_sequences
                 if metrics.get("skipped", 0.0):

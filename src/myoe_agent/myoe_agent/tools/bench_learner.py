@@ -64,8 +64,9 @@ def fill_replay(spec: RobotSpec, directory: str, steps: int, episode_steps: int)
 
 
 def inprocess_updates_per_s(spec: RobotSpec, directory: str, preset: str,
-                            seconds: float) -> float:
-    """Updates/s of the agent on batches sampled in this process, as the learner takes them."""
+                            seconds: float) -> tuple[float, float]:
+    """(updates/s, seconds per agent.train) of the agent on batches sampled in this process,
+    as the learner takes them."""
     import threading
 
     import torch
@@ -88,23 +89,26 @@ def inprocess_updates_per_s(spec: RobotSpec, directory: str, preset: str,
                             demo_rows(agent.batch_size, runtime.demo_fraction), True)
     never = threading.Event()
 
-    def update() -> None:
+    def update() -> float:
         got = batches.update(never)
+        start = time.perf_counter()
         agent.train(got.main, got.positive)
+        return time.perf_counter() - start
 
     for _ in range(WARMUP_UPDATES):
         update()
-    done, start = 0, time.perf_counter()
+    done, training, start = 0, 0.0, time.perf_counter()
     while time.perf_counter() - start < seconds or done < 3:
-        update()
+        training += update()
         done += 1
-    return done / (time.perf_counter() - start)
+    return done / (time.perf_counter() - start), training / done
 
 
 def graph_updates_per_s(spec_file: str, directory: str, preset: str, depth: int,
-                        seconds: float) -> tuple[float, float]:
-    """(updates/s, share of the window spent waiting for batches) of a learner process that
-    samples a replay_server process on `directory`, with `prefetch_depth` = depth."""
+                        seconds: float) -> tuple[float, float, float]:
+    """(updates/s, share of the window spent waiting for batches, seconds per agent.train) of
+    a learner process that samples a replay_server process on `directory`, with
+    `prefetch_depth` = depth."""
     import rclpy
     from myoe_msgs.srv import Stats
     from rclpy.context import Context
@@ -160,8 +164,9 @@ def graph_updates_per_s(spec_file: str, directory: str, preset: str, depth: int,
         node.destroy_node()
         rclpy.try_shutdown(context=context)
         tmp.cleanup()
+    updates = last["updates"] - first["updates"]
     waited = (last["batch_wait_s"] - first["batch_wait_s"]) / (t1 - t0)
-    return (last["updates"] - first["updates"]) / (t1 - t0), waited
+    return updates / (t1 - t0), waited, (last["train_s"] - first["train_s"]) / updates
 
 
 def run(say: Callable[[str], None], preset: str = "cpu", seconds: float = 30.0,
@@ -186,26 +191,33 @@ def run(say: Callable[[str], None], preset: str = "cpu", seconds: float = 30.0,
             f"fraction {r.demo_fraction:g}, a positive batch per update ({r.positive_update}); "
             f"replay of {episodes} episodes of {episode_steps} steps (5 expert), ratio off; "
             f"1 torch thread; CPU {cpu_model()}, {os.cpu_count()} cores; {seconds:g} s windows")
-        before = inprocess_updates_per_s(spec, directory, preset, seconds)
-        say(f"in-process batches (baseline):  {before:6.2f} updates/s  [load {_load()}]")
+        before, line = _baseline(spec, directory, preset, seconds)
+        say(line)
         for _ in range(rounds):
             rows = [(depth, *graph_updates_per_s(spec_file, directory, preset, depth, seconds),
                      _load()) for depth in depths]
-            after = inprocess_updates_per_s(spec, directory, preset, seconds)
-            base = (before + after) / 2
-            for depth, rate, waited, load in rows:
-                ratios[depth].append(rate / base)
+            after, line = _baseline(spec, directory, preset, seconds)
+            for depth, rate, waited, train_s, load in rows:
+                ratio = rate / ((before + after) / 2)
+                ratios[depth].append(ratio)
                 what = "sampled between updates" if depth == 0 else "prefetched"
                 say(f"graph, prefetch_depth {depth} ({what}): {rate:6.2f} updates/s, waiting "
-                    f"for data {100 * waited:3.0f}%   ratio {rate / base:.2f}  (target 0.90)  "
-                    f"[load {load}]")
-            say(f"in-process batches (baseline):  {after:6.2f} updates/s  [load {_load()}]")
+                    f"for data {100 * waited:3.0f}%, train {1e3 * train_s:4.0f} ms/update   "
+                    f"ratio {ratio:.2f}  (target 0.90)  [load {load}]")
+            say(line)
             before = after
     if rounds > 1:
         say("median ratio over the rounds: " + ", ".join(
             f"prefetch_depth {d} {np.median(v):.2f} ({min(v):.2f}-{max(v):.2f})"
             for d, v in ratios.items()))
     return ratios
+
+
+def _baseline(spec: RobotSpec, directory: str, preset: str,
+              seconds: float) -> tuple[float, str]:
+    rate, train_s = inprocess_updates_per_s(spec, directory, preset, seconds)
+    return rate, (f"in-process batches (baseline):  {rate:6.2f} updates/s, train "
+                  f"{1e3 * train_s:4.0f} ms/update  [load {_load()}]")
 
 
 def _load() -> str:
