@@ -13,6 +13,7 @@
     keep_checkpoints: 2
     max_updates: 0              # 0: until shut down
     use_positive_table: true    # also one update on a positive-table batch per step
+    prefetch_depth: 2           # next updates' batches sampled while one trains (0: between)
     log_every_s: 10.0
     tensorboard: true
     spec_file: ""               # RobotSpec JSON instead of the robot's get_spec
