@@ -34,17 +34,11 @@ import numpy as np
 
 from myoe_agent.core.replay import ReplayConfig, ReplayService
 from myoe_agent.core.spec import RobotSpec
+from myoe_agent.tools.bench_agent import bench_spec
 from myoe_agent.tools.bench_replay import chunks_of, synthetic_episode
 
 OVERRIDES = {"runtime.pretrain_updates": 0}  # online updates, as the learner runs most of a run
 WARMUP_UPDATES = 3
-
-
-def learner_spec(preset: str) -> RobotSpec:
-    """bench_agent's robot: 39-d state, 3-d goal, 4-d action, a 64x64 camera for pixel presets."""
-    from myoe_agent.tools.bench_agent import bench_spec
-
-    return bench_spec(preset)
 
 
 def fill_replay(spec: RobotSpec, directory: str, steps: int, episode_steps: int) -> int:
@@ -178,7 +172,7 @@ def run(say: Callable[[str], None], preset: str = "cpu", seconds: float = 30.0,
     from myoe_agent.core.config import load_config
     from myoe_agent.core.precision import cpu_model
 
-    spec = learner_spec(preset)
+    spec = bench_spec(preset)  # bench_agent's robot, as the docstring says
     r = load_config(preset, overrides=OVERRIDES).runtime
     ratios: dict[int, list[float]] = {depth: [] for depth in depths}
     with tempfile.TemporaryDirectory(prefix="myoe-bench-learner-replay-") as tmp:
