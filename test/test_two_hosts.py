@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import os
 import time
 from pathlib import Path
 
@@ -101,7 +102,7 @@ def link():
     reason = two_hosts.unavailable()
     if reason:
         pytest.skip(f"two hosts need network namespaces: {reason}")
-    made = two_hosts.Link(f"t{time.monotonic_ns() % 10**8}")
+    made = two_hosts.Link(f"t{os.getpid()}")  # unique among the sessions running now
     with made:
         yield made
     assert not made.exists(), "a namespace of the test outlived it"
