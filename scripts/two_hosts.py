@@ -19,7 +19,9 @@ prints each evaluation round and a summary. `check` says whether namespaces can 
 (root, or CAP_SYS_ADMIN and CAP_NET_ADMIN, and iproute2's `ip`). The test
 test/test_two_hosts.py runs a short point-mass graph through the same functions, and the
 listener (`probe`) is what it reads. The namespaces, the veth and every process are removed
-however the run ends (Ctrl-C included); a process that outlives its namespace is killed with it.
+however the run ends, Ctrl-C included (the nodes die with the process that started them); only
+a SIGKILL of that process leaves the two namespaces, `ip netns del myoe-<its pid>-learner` and
+`...-robot` remove them.
 """
 
 from __future__ import annotations

@@ -16,7 +16,8 @@ learner-host listener asks of the actor. Fast DDS is held to UDPv4, so all of it
 the veth, whose byte counters must show at least the weights the actor applied.
 
 Skips, with the reason, where namespaces cannot be made (no root or CAP_SYS_ADMIN, no `ip`).
-Every process, both namespaces and the veth are removed however the test ends."""
+Every process, both namespaces and the veth are removed however the test ends (a failed
+assertion, an error, pytest's timeout)."""
 
 from __future__ import annotations
 
