@@ -17,15 +17,16 @@ from myoe_agent.hardware.safety import SafetyLimiter
 def move_to(backend: RobotBackend, limiter: SafetyLimiter, pose: np.ndarray, *, speed: float,
             tolerance: float, timeout: float, stop: threading.Event,
             lock: threading.RLock | None = None,
-            on_reading: Callable[[JointReading], None] | None = None) -> str:
+            on_reading: Callable[[JointReading], None] | None = None, clock=None) -> str:
     """Step towards `pose` at `speed` rad/s (capped by each joint's limit), one control period
     at a time, through the limiter. Returns '' once every joint is within `tolerance`, else why
     not (timeout, `stop` set): then the arm is already told to hold the position just
     measured, and the answer names every joint that is off, with its distance. SerialFault
-    propagates."""
+    propagates. `clock` (now() and sleep(s), seconds) times it; None: the monotonic clock."""
     lock = lock or threading.RLock()
+    now, sleep = (time.monotonic, time.sleep) if clock is None else (clock.now, clock.sleep)
     step = np.minimum(speed, limiter.limits.max_velocity) * limiter.period_s
-    deadline = time.monotonic() + timeout
+    deadline = now() + timeout
     while True:
         if stop.is_set():
             return "stopped (e-stop)"
@@ -36,14 +37,14 @@ def move_to(backend: RobotBackend, limiter: SafetyLimiter, pose: np.ndarray, *, 
             error = pose - reading.position
             if np.abs(error).max() <= tolerance:
                 return ""
-            if time.monotonic() > deadline:
+            if now() > deadline:
                 backend.write(reading.position)  # stop where it is, not at a stale target
                 return (f"not reached within {timeout:g} s: "
                         f"{joints_off(limiter.limits.names, error, tolerance)} "
                         "(blocked, or the speed too low?)")
             target, _ = limiter.enforce(pose, reading.position, step)
             backend.write(target)
-        time.sleep(limiter.period_s)
+        sleep(limiter.period_s)
 
 
 def joints_off(names: tuple[str, ...], error: np.ndarray, tolerance: float) -> str:
