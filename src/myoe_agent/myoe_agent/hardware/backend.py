@@ -2,7 +2,8 @@
 
 A `RobotBackend` talks to one arm (serial protocol, servo I/O, retries); a `HardwareTask` turns
 joint readings into the state vector, goal, success and reward of the robot interface. The node
-(`hardware_node.HardwareNode`) runs the control loop around both.
+(`hardware_node.HardwareNode`) runs the control loop around both, through its episode machine
+(`episode_phases.EpisodeMachine`).
 """
 
 from __future__ import annotations
