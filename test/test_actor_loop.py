@@ -1,0 +1,242 @@
+"""The actor's decisions without ROS (core.actor_loop, core.weight_swap): the eval schedule,
+episodes and their ids, chunks, weights refused or applied, reset retries, the stop. A fake agent
+acts, a fake clock stands in for time; no DDS, no timing asserted."""
+
+from __future__ import annotations
+
+import threading
+import types
+
+import numpy as np
+import pytest
+import torch
+
+from myoe_agent.core import weights_codec
+from myoe_agent.core.actor_loop import STOP_WAIT_S, WAITING_LOG_S, ActorLoop, ActorSettings
+from myoe_agent.core.spec import RobotSpec
+
+SPEC = RobotSpec("fake", "reach", state_dim=3, action_dim=2, action_low=(-1.0, -1.0),
+                 action_high=(1.0, 1.0))
+STEPS = 4  # actions per episode (5 observation rows)
+
+
+class FakeAgent:
+    config_hash = "a" * 64
+
+    def __init__(self) -> None:
+        self.modes: list[str] = []
+        self.loaded: list[dict] = []
+
+    def act(self, batch, state, mode):
+        self.modes.append(mode)
+        assert batch["state"].shape == (1, 3) and batch["is_first"].shape == (1,)
+        return np.full((1, 2), 0.5, np.float32), {"t": 0 if state is None else state["t"] + 1}
+
+    def load_acting_weights(self, tensors) -> None:
+        if "policy.w" not in tensors:
+            raise ValueError("lacks policy.w")
+        self.loaded.append(tensors)
+
+
+class Log:
+    def __init__(self) -> None:
+        self.lines: list[tuple[str, str]] = []
+
+    def __getattr__(self, level):
+        return lambda text: self.lines.append((level, text))
+
+    def said(self, level: str, part: str) -> int:
+        return sum(1 for lv, text in self.lines if lv == level and part in text)
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def make_loop(**settings):
+    agent, log, clock = FakeAgent(), Log(), Clock()
+    settings.setdefault("wait_for_weights", False)
+    loop = ActorLoop(agent, SPEC, ActorSettings(**settings), log, clock)
+    return loop, agent, log, clock
+
+
+def row(t: int, last: bool = False, success: bool = False) -> dict[str, np.ndarray]:
+    return {"state": np.full(3, t, np.float32), "reward": np.float32(1.0 if t else 0.0),
+            "success": np.bool_(success), "is_first": np.bool_(t == 0),
+            "is_last": np.bool_(last), "is_terminal": np.bool_(False)}
+
+
+def run_episode(loop, episode_id: int, success_at: int = -1):
+    """Feed one episode of STEPS actions; returns the StepOuts."""
+    outs = []
+    for t in range(STEPS + 1):
+        outs.append(loop.observe(row(t, t == STEPS, t == success_at), episode_id, t))
+    return outs
+
+
+def weights_msg(version: int, config_hash: str = FakeAgent.config_hash, damaged: bool = False):
+    payload, digest = weights_codec.encode({"policy.w": torch.ones(2, 2)})
+    if damaged:
+        payload = payload[:-1] + bytes([payload[-1] ^ 0xFF])
+    return types.SimpleNamespace(version=version, config_hash=config_hash, payload=payload,
+                                 checksum=digest, format=weights_codec.FORMAT)
+
+
+@pytest.fixture
+def closing():
+    loops = []
+    yield loops.append
+    for loop in loops:
+        loop.close()
+
+
+def test_an_episode_ends_with_its_id_counts_and_one_final_chunk(closing):
+    loop, agent, _, _ = make_loop()
+    closing(loop)
+    outs = run_episode(loop, episode_id=7, success_at=3)
+    assert all(o.action is not None for o in outs[:-1]) and outs[-1].action is None
+    assert [len(o.chunks) for o in outs] == [0] * STEPS + [1]  # whole episodes by default
+    chunk, ended = outs[-1].chunks[0], outs[-1].ended
+    assert (chunk.episode_id, chunk.index, chunk.final, chunk.mode) == (7, 0, True, "train")
+    assert len(chunk.columns["reward"]) == STEPS + 1
+    np.testing.assert_array_equal(chunk.columns["action"][-1], [0.0, 0.0])  # none after the last
+    assert (ended.episode_id, ended.mode, ended.length, ended.train_episodes) == (7, "train",
+                                                                                  STEPS, 1)
+    assert ended.success and ended.episode_return == pytest.approx(STEPS)
+    assert loop.counts["env_steps"] == STEPS and loop.counts["chunks_sent"] == 1
+    assert loop.inserts_in_flight == 1
+    run_episode(loop, episode_id=8)
+    assert loop.counts["env_steps"] == 2 * STEPS and loop.counts["train_episodes"] == 2
+
+
+def test_long_episodes_go_in_chunks_of_chunk_length(closing):
+    loop, _, _, _ = make_loop(chunk_length=2)
+    closing(loop)
+    chunks = [c for o in run_episode(loop, 3) for c in o.chunks]
+    assert [(c.index, c.final, len(c.columns["reward"])) for c in chunks] == [
+        (0, False, 2), (1, False, 2), (2, True, 1)]
+
+
+def test_eval_rounds_follow_the_schedule_and_eval_episodes_are_not_sent(closing):
+    loop, agent, _, _ = make_loop(eval_interval=2, eval_episodes=1)
+    closing(loop)
+    modes = []
+    for episode in range(6):
+        out = run_episode(loop, episode)[-1]
+        modes.append(out.ended.mode)
+        assert len(out.chunks) == (out.ended.mode == "train")
+    assert modes == ["train", "train", "eval", "train", "train", "eval"]
+    assert agent.modes == [m for m in modes for _ in range(STEPS)]  # the agent acted so
+    assert loop.counts["train_episodes"] == 4 and loop.counts["eval_episodes"] == 2
+    stored, _, _, _ = make_loop(eval_interval=1, eval_episodes=1, store_eval_episodes=True)
+    closing(stored)
+    run_episode(stored, 0)
+    assert [c.mode for c in run_episode(stored, 1)[-1].chunks] == ["eval"]
+
+
+def test_set_mode_switches_and_ends_a_round(closing):
+    loop, _, _, _ = make_loop(eval_interval=1, eval_episodes=3)
+    closing(loop)
+    run_episode(loop, 0)
+    assert loop.current_mode == "eval"
+    assert loop.set_mode("train") == (True, "mode is train") and loop.current_mode == "train"
+    assert loop.set_mode("explore")[0] is False and loop.current_mode == "train"
+    assert loop.set_mode("eval")[0] and run_episode(loop, 1)[-1].ended.mode == "eval"
+    with pytest.raises(ValueError, match="mode must be one of"):
+        ActorSettings(mode="explore")
+
+
+def test_an_observation_out_of_order_is_refused_and_counted(closing):
+    loop, _, log, _ = make_loop()
+    closing(loop)
+    assert loop.observe(row(1), 5, 1) is None  # no episode running
+    assert loop.counts["bad_observations"] == 1 and log.said("error", "observation 5/1 refused")
+    assert loop.observe(row(0), 6, 0).action is not None
+    assert loop.counts["env_steps"] == 0
+
+
+def test_weights_with_another_config_hash_or_damaged_are_refused(closing):
+    loop, agent, log, _ = make_loop()
+    closing(loop)
+    loop.weights.decode(weights_msg(3, config_hash="b" * 64))
+    loop.weights.decode(weights_msg(4, damaged=True))
+    run_episode(loop, 0)
+    assert loop.counts["weights_refused"] == 2 and loop.policy_version == 0 and not agent.loaded
+    assert log.said("error", "weights v3 refused: config hash bbbbbbbbbbbb is not this actor's")
+    assert log.said("error", "weights v4 refused: weights checksum mismatch")
+    loop.weights.decode(weights_msg(5))
+    assert loop.policy_version == 0, "swapped in only between two steps"
+    out = loop.observe(row(0), 1, 0)
+    assert loop.policy_version == 5 and out.action is not None and len(agent.loaded) == 1
+    assert loop.counts["weights_applied"] == 1
+    msg = weights_msg(6)
+    payload, digest = weights_codec.encode({"other": torch.ones(1)})
+    msg.payload, msg.checksum = payload, digest
+    loop.weights.decode(msg)
+    loop.observe(row(1), 1, 1)
+    assert loop.policy_version == 5 and loop.counts["weights_refused"] == 3  # the agent refused
+
+
+def test_offered_weights_are_decoded_off_the_caller(closing):
+    loop, agent, _, _ = make_loop()
+    closing(loop)
+    loop.weights.offer(weights_msg(2))
+    done = threading.Event()
+    for _ in range(600):  # a deadline only to fail
+        if loop.weights._decoded is not None or done.wait(0.05):
+            break
+    assert loop.ready_to_start() and loop.policy_version == 0  # not waiting for weights
+    loop.observe(row(0), 0, 0)
+    assert loop.policy_version == 2
+
+
+def test_the_first_episode_waits_for_weights_and_says_so_every_30_s(closing):
+    loop, _, log, clock = make_loop(wait_for_weights=True, weights_topic="/w")
+    closing(loop)
+    assert not loop.ready_to_start() and not loop.ready_to_start()
+    clock.now += WAITING_LOG_S
+    assert not loop.ready_to_start()
+    assert log.said("info", "waiting for the first weights on /w") == 2
+    loop.weights.decode(weights_msg(1))
+    assert loop.ready_to_start() and loop.policy_version == 1
+
+
+def test_a_failed_reset_is_tried_again_then_ends_the_run(closing):
+    loop, _, log, _ = make_loop(reset_retries=2)
+    closing(loop)
+    assert loop.reset_answered(False, "arm stuck") == "retry"
+    assert loop.reset_answered(True, "") == "done"  # a success starts the count over
+    assert [loop.reset_answered(False, "arm stuck") for _ in range(3)] == ["retry", "retry",
+                                                                         "fail"]
+    assert loop.failure == "the robot's reset failed 3 times: arm stuck"
+    assert log.said("warning", "reset failed (2/3): arm stuck") == 1
+    assert log.said("error", "ending the run") == 1
+    none, _, _, _ = make_loop(reset_retries=0)
+    closing(none)
+    assert none.reset_answered(False, "no") == "fail"
+
+
+def test_the_stop_waits_for_the_last_inserts_or_the_deadline(closing):
+    loop, _, log, clock = make_loop(max_episodes=2)
+    closing(loop)
+    assert loop.next_episode()
+    run_episode(loop, 0)
+    loop.insert_answered(True)
+    assert loop.next_episode()
+    run_episode(loop, 1)
+    assert not loop.next_episode(), "two episodes done"
+    assert loop.inserts_in_flight == 1 and not loop.may_finish()
+    loop.insert_answered(False, "disk full")
+    assert loop.may_finish() and loop.counts["chunks_refused"] == 1
+    late, _, late_log, late_clock = make_loop(max_episodes=1)
+    closing(late)
+    run_episode(late, 0)
+    assert not late.next_episode() and not late.may_finish()
+    late_clock.now += STOP_WAIT_S
+    assert late.may_finish() and late_log.said("error", "1 inserts unanswered after 10 s")
+    late.insert_answered(None)
+    assert late.counts["chunks_failed"] == 1
