@@ -23,6 +23,15 @@ Columns = Mapping[str, np.ndarray]
 Sample = Callable[[str, int, float, threading.Event], tuple[Columns | None, str]]
 
 
+def service_sample(service, sequence_length: int) -> Sample:
+    """`sample` over a core.replay ReplayService in this process (sequences of
+    `sequence_length` rows; the service waits up to its own max_sample_wait_s)."""
+    def sample(table: str, batch_size: int, wait: float, cancel: threading.Event):
+        result = service.sample(table, batch_size, sequence_length, wait)
+        return (result.sequences.columns, "") if result.ready else (None, result.message)
+    return sample
+
+
 class NoDemos(Exception):
     """The replay holds no demonstrations (an "expert" sample said so)."""
 
