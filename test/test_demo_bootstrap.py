@@ -1,6 +1,8 @@
 """The demo bootstrap (beyond the paper: pretraining on the demos, demo sequences in every main
 batch) and the options that let a small latent agent clone: each would fail if it were off."""
 
+import tempfile
+
 import numpy as np
 import pytest
 import torch
@@ -9,22 +11,38 @@ from myoe_agent.core.agent import Agent
 from myoe_agent.core.config import load_config
 from myoe_agent.core.demo_mix import demo_rows, mix_demos
 from myoe_agent.core.distributions import symlog
-from myoe_agent.core.labels import label_episode
 from myoe_agent.core.point_mass import PointMassEnv, PointMassExpert
 from myoe_agent.core.spec import RobotSpec
 from myoe_agent.core.synthetic import random_batch
-from myoe_agent.core.train_loop import SequenceReplay, collect_episode, expert_policy, train_online
+from myoe_agent.core.train_loop import (
+    collect_episode,
+    expert_policy,
+    in_process_replay,
+    insert_episode,
+    train_online,
+)
 
 SPEC = RobotSpec(robot="test", task="t", state_dim=5, action_dim=3,
                  action_low=(-2.0, 0.0, -1.0), action_high=(2.0, 1.0, 1.0), goal_dim=2)
 
 
-def demo_table(env, seed=0, count=3) -> SequenceReplay:
-    table = SequenceReplay(seed=seed)
-    for i in range(count):
-        table.add(label_episode(collect_episode(env, expert_policy(env, PointMassExpert()),
-                                                seed + i), True))
-    return table
+class DemoTable:
+    """Expert episodes in a replay service of this process (as train_online keeps them);
+    `sample(B, T)` is a batch of the replay's "expert" table."""
+
+    def __init__(self, env, seed: int, count: int) -> None:
+        self._directory = tempfile.TemporaryDirectory(prefix="myoe-demos-")
+        self.replay = in_process_replay(env.spec, self._directory.name, seed)
+        for i in range(count):
+            insert_episode(self.replay, collect_episode(
+                env, expert_policy(env, PointMassExpert()), seed + i), "demos", i, True)
+
+    def sample(self, batch_size: int, length: int) -> dict:
+        return self.replay.sample("expert", batch_size, length).sequences.columns
+
+
+def demo_table(env, seed=0, count=3) -> DemoTable:
+    return DemoTable(env, seed, count)
 
 
 def demo_action_error(agent: Agent, env, episodes: int = 3) -> float:

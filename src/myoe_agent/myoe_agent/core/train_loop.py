@@ -1,62 +1,53 @@
 """A small in-process online training loop: demos, acting, labelling, replay, updates, evaluation.
 
-For core tests and benchmarks only (the product runs the same steps as ROS nodes with the replay
-server). `SequenceReplay` keeps each table as one stream of steps (episodes back to back) and
-samples uniform windows of batch x length that may cross episode boundaries (is_first marks
-them), the batch format of the replay server. The loop follows the reference: every episode goes
-to the main table, successful and expert ones also to the positive table, and each train step is
-one update on a main batch (plus one on a positive batch when the config asks for it).
+For core tests, benchmarks and the ablation tool (the product runs the same steps as ROS nodes
+with the replay server). It runs the learner's own loop (core.learner_loop.LearnerLoop) over the
+replay server's own store (core.replay.ReplayService) in this process, in a temporary directory:
+every episode goes to the main table, successful and expert ones also to the positive table,
+batches are fixed-length sequences within episodes as the replay server samples them, and each
+train step is one update on a main batch with its demo sequences (plus one on a positive batch
+when the config asks for it). The loop keeps the updates per env step of the config's train
+ratio exactly (LearnerLoop.owe / train_owed), whatever the machine's speed.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import logging
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 
 import numpy as np
 
 from myoe_agent.core.agent import Agent
-from myoe_agent.core.demo_mix import demo_rows, mix_demos
 from myoe_agent.core.env_api import Expert, SimEnv
 from myoe_agent.core.episode import Episode, column_dtype
-from myoe_agent.core.labels import is_positive, label_episode
-from myoe_agent.core.spec import IMAGE_PREFIX
+from myoe_agent.core.learner_loop import LearnerLoop, LearnerSettings
+from myoe_agent.core.replay.chunks import Chunk
+from myoe_agent.core.replay.server import ReplayConfig, ReplayService
+from myoe_agent.core.spec import IMAGE_PREFIX, RobotSpec
+from myoe_agent.core.update_batches import service_sample
+
+LOG = logging.getLogger(__name__)
 
 
-class SequenceReplay:
-    """Episodes as one stream of rows; samples windows of `length` rows uniformly."""
+def in_process_replay(spec: RobotSpec, directory: str, seed: int = 0) -> ReplayService:
+    """A ReplayService for one process: no train ratio (the caller keeps the cadence), no
+    waiting, sampling from the first step, room for a million steps in each table."""
+    config = ReplayConfig(capacity=1_000_000, positive_capacity=1_000_000,
+                          samples_per_insert=0.0, min_size_to_sample=1, max_sample_wait_s=0.0,
+                          seed=seed)
+    return ReplayService(spec, directory, config, logger=LOG)
 
-    def __init__(self, capacity: int = 1_000_000, seed: int = 0) -> None:
-        self.capacity = capacity
-        self._chunks: list[Episode] = []
-        self._stream: Episode | None = None
-        self._rng = np.random.default_rng(seed)
 
-    def __len__(self) -> int:
-        return sum(len(c["reward"]) for c in self._chunks)
-
-    def add(self, episode: Episode) -> None:
-        self._chunks.append(episode)
-        while len(self) > self.capacity and len(self._chunks) > 1:
-            self._chunks.pop(0)
-        self._stream = None
-
-    def sample(self, batch: int, length: int) -> Episode:
-        if self._stream is None:
-            keys = self._chunks[0].keys()
-            self._stream = {k: np.concatenate([c[k] for c in self._chunks]) for k in keys}
-        rows = len(self._stream["reward"])
-        if rows < length:
-            reps = -(-length // rows)  # too little data yet: repeat the stream
-            stream = {k: np.concatenate([v] * reps) for k, v in self._stream.items()}
-            rows *= reps
-        else:
-            stream = self._stream
-        starts = self._rng.integers(0, rows - length + 1, batch)
-        index = starts[:, None] + np.arange(length)[None]
-        return {k: v[index] for k, v in stream.items()}
+def insert_episode(replay: ReplayService, episode: Episode, source: str, episode_id: int,
+                   is_expert: bool = False) -> None:
+    """Store one whole (unlabelled) episode; the replay labels it."""
+    result = replay.insert(Chunk(episode, source, episode_id, 0, True, is_expert=is_expert))
+    if not result.accepted:
+        raise RuntimeError(result.message)
 
 
 @dataclasses.dataclass
@@ -124,6 +115,17 @@ def expert_policy(env: SimEnv, expert: Expert) -> Callable[[dict, bool], np.ndar
     return act
 
 
+def in_process_learner(agent: Agent, replay: ReplayService,
+                       pretrain_updates: int | None = None) -> LearnerLoop:
+    """The learner's loop over `replay` in this thread: batches sampled between updates, no
+    weights to publish (the acting agent is the trained one), nothing written to disk; a
+    positive batch per update when the config's runtime.positive_batches says so."""
+    settings = LearnerSettings(run_dir="", prefetch_depth=0,
+                               use_positive_table=agent.config.runtime.positive_batches)
+    return LearnerLoop(agent, settings, service_sample(replay, agent.sequence_length), None, LOG,
+                       replay_stats=replay.stats, pretrain_updates=pretrain_updates)
+
+
 def train_online(agent: Agent, env: SimEnv, expert: Expert, *, env_steps: int = 5_000,
                  demos: int = 5, max_episodes: int = 10_000, pretrain: int | None = None,
                  eval_every: int = 1, final_eval: int = 0, seed: int = 0,
@@ -136,59 +138,39 @@ def train_online(agent: Agent, env: SimEnv, expert: Expert, *, env_steps: int = 
     `eval_every` episodes, one evaluation episode (eval mode, not stored); then `final_eval`
     more evaluation episodes with the final policy. Wall time is measured, never a budget.
     `after_pretrain()` is called once between pretraining and the first episode."""
-    cfg = agent.config.runtime
-    main, positive = SequenceReplay(seed=seed), SequenceReplay(seed=seed + 1)
-    expert_table = SequenceReplay(seed=seed + 2)
-    for i in range(demos):
-        episode = label_episode(collect_episode(env, expert_policy(env, expert), seed + i), True)
-        main.add(episode)
-        positive.add(episode)
-        expert_table.add(episode)
-    start, updates, steps, owed = time.monotonic(), 0, 0, 0.0
-    result = LoopResult([], [], 0, 0, 0.0, {})
-    per_update = cfg.batch_size * cfg.sequence_length / cfg.train_ratio  # env steps / update
-    mixed = demo_rows(agent.batch_size, cfg.demo_fraction) if demos else 0
-
-    def train_owed() -> None:
-        nonlocal updates, owed
-        while owed >= 1.0:
-            batch = main.sample(agent.batch_size, agent.sequence_length)
-            if mixed:
-                batch = mix_demos(batch, expert_table.sample(mixed, agent.sequence_length))
-            pos = positive.sample(agent.batch_size, agent.sequence_length) \
-                if cfg.positive_batches else None
-            result.last_metrics = agent.train(batch, pos)
-            updates, owed = updates + 1, owed - 1.0
-
-    pretrain = cfg.pretrain_updates if pretrain is None else pretrain
-    for _ in range(pretrain if demos else 0):
-        result.last_metrics = agent.pretrain(
-            expert_table.sample(agent.batch_size, agent.sequence_length))
-        updates += 1
-    if after_pretrain is not None:
-        after_pretrain()
-
-    for episode_index in range(max_episodes):
-        if steps >= env_steps:
-            break
-        train_owed()
-        episode = label_episode(collect_episode(env, agent_policy(agent, "train")), False)
-        steps += len(episode["reward"]) - 1
-        owed += (len(episode["reward"]) - 1) / per_update
-        main.add(episode)
-        if is_positive(episode):
-            positive.add(episode)
-        result.train_success.append(bool(episode["success"].any()))
-        if (episode_index + 1) % eval_every == 0:
-            evaluation = collect_episode(env, agent_policy(agent, "eval"))
-            result.eval_success.append(bool(evaluation["success"].any()))
-        if progress:
-            _report(result, updates, steps, time.monotonic() - start, env_steps)
-    train_owed()  # the last episode's updates too: pretrain + env steps / per_update in all
+    with tempfile.TemporaryDirectory(prefix="myoe-replay-") as directory:
+        replay = in_process_replay(env.spec, directory, seed)
+        for i in range(demos):
+            insert_episode(replay, collect_episode(env, expert_policy(env, expert), seed + i),
+                           "demos", i, is_expert=True)
+        pretrain = agent.config.runtime.pretrain_updates if pretrain is None else pretrain
+        first, start = agent.step, time.monotonic()
+        learner = in_process_learner(agent, replay, first + (pretrain if demos else 0))
+        if learner.pretraining_left():
+            learner.pretrain_phase()
+        if after_pretrain is not None:
+            after_pretrain()
+        result = LoopResult([], [], 0, 0, 0.0, {})
+        for episode_index in range(max_episodes):
+            if result.env_steps >= env_steps:
+                break
+            learner.train_owed()
+            episode = collect_episode(env, agent_policy(agent, "train"))
+            result.env_steps += len(episode["reward"]) - 1
+            learner.owe(len(episode["reward"]) - 1)
+            insert_episode(replay, episode, "train", episode_index)
+            result.train_success.append(bool(episode["success"].any()))
+            if (episode_index + 1) % eval_every == 0:
+                evaluation = collect_episode(env, agent_policy(agent, "eval"))
+                result.eval_success.append(bool(evaluation["success"].any()))
+            if progress:
+                _report(result, agent.step - first, result.env_steps, time.monotonic() - start,
+                        env_steps)
+        learner.train_owed()  # the last episode's updates too: pretrain + env steps / per_update
     for _ in range(final_eval):
         evaluation = collect_episode(env, agent_policy(agent, "eval"))
         result.eval_success.append(bool(evaluation["success"].any()))
-    result.updates, result.env_steps = updates, steps
+    result.updates, result.last_metrics = agent.step - first, learner.last_metrics
     result.seconds = time.monotonic() - start
     return result
 
