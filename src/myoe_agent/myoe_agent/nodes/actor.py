@@ -88,11 +88,8 @@ class ActorNode(Node):
 
     def start_first_episode(self) -> None:
         """Start once the robot can reset and (in train mode) the replay server can store."""
-        if not self.cli_reset.service_is_ready():
-            return
-        if self.settings.mode == "train" and not self.cli_insert.service_is_ready():
-            return
-        if self.loop.ready_to_start():
+        can_store = self.loop.mode != "train" or self.cli_insert.service_is_ready()
+        if self.cli_reset.service_is_ready() and can_store and self.loop.ready_to_start():
             self.tmr_start.cancel()
             self.request_reset(int(self.settings.seed))
 

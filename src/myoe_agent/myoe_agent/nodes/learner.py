@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import threading
-import time
 from pathlib import Path
 
 import rclpy
@@ -36,6 +35,7 @@ from myoe_agent.core.spec import RobotSpec
 from myoe_agent.nodes import params, qos
 from myoe_agent.nodes.settings import declare_settings
 from myoe_agent.nodes.spin import spin
+from myoe_agent.nodes.thread_call import call_from_thread
 
 
 class LearnerNode(Node):
@@ -98,8 +98,8 @@ class LearnerNode(Node):
     def train(self) -> None:
         try:
             self.loop.run()
-        except Exception:
-            self.fail(self.loop.failed)
+        except Exception as err:  # raised again: a dead training thread must be loud
+            self.fail(self.loop.failed or f"training stopped: {type(err).__name__}: {err}")
             raise
         if not self.finished.done():
             self.finished.set_result(True)
@@ -109,7 +109,8 @@ class LearnerNode(Node):
         a miss of "main" or "expert" pauses 0.2 s (or until `cancel`)."""
         request = Sample.Request(table=table, batch_size=batch_size,
                                  sequence_length=self.loop.agent.sequence_length, timeout_s=wait)
-        answer = self.call(self.cli_sample, request, wait + 30.0, cancel)
+        answer = call_from_thread(self.cli_sample, request, wait + 30.0, cancel,
+                                  self.loop.stopping)
         if answer is None or not answer.ready:
             if table == "main" and not cancel.is_set():
                 self.loop.counters["not_ready"] += 1
@@ -117,24 +118,6 @@ class LearnerNode(Node):
                 cancel.wait(0.2)
             return None, answer.message if answer is not None else "no answer"
         return conversions.tensors_to_arrays(answer.batch.tensors), ""
-
-    def call(self, client, request, timeout: float, cancel: threading.Event):
-        """A service call from the training or prefetch thread; None once `cancel` is set, the
-        node stops or `timeout` passes, and then no request is left pending."""
-        if cancel.is_set() or self.loop.stopping():
-            return None
-        if not client.service_is_ready():
-            cancel.wait(0.5)
-            return None
-        done = threading.Event()
-        future = client.call_async(request)
-        future.add_done_callback(lambda _: done.set())
-        end = time.monotonic() + timeout
-        while not done.wait(0.1):
-            if cancel.is_set() or self.loop.stopping() or time.monotonic() > end:
-                client.remove_pending_request(future)
-                return None
-        return future.result()
 
     def publish_weights(self, out) -> None:
         """The loop's weights sink: one core.learner_loop.WeightsOut as a message."""
