@@ -115,6 +115,9 @@ export PATH="$venv/bin:$PATH" VIRTUAL_ENV="$venv"
 export AMENT_PREFIX_PATH="$venv" CMAKE_PREFIX_PATH="$venv"
 unset PYTHONPATH COLCON_PREFIX_PATH
 rm -f install/.myoe-build
+# a file moved or deleted in src/ leaves a dangling link of the symlink install in build/ and
+# install/, on which the next build stops ("can't copy ...: doesn't exist")
+find build install -xtype l -delete 2>/dev/null || true
 if ! colcon --log-base log build --base-paths src --symlink-install \
       --event-handlers console_cohesion- status- summary+ \
       --cmake-args -DBUILD_TESTING=OFF "-DPython3_EXECUTABLE=$venv/bin/python" \

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from myoe_agent.tools import ablation
+from myoe_lab import ablation
 
 CONFIG = """
 recipe: bootstrap

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from myoe_agent.core import episode_io
-from myoe_agent.tools import bc_floor
+from myoe_lab import bc_floor
 
 
 def episode(steps: int, success_at: int | None, action_scale: float = 1.0) -> dict:
@@ -116,7 +116,7 @@ def test_read_csv_refuses_other_files(tmp_path):
 
 
 def test_noisy_demos_never_come_from_the_noise_free_bags(tmp_path, monkeypatch):
-    from myoe_agent.tools import expert_demos
+    from myoe_lab import expert_demos
 
     monkeypatch.setattr(expert_demos, "shipped_bag_dir", lambda robot, task: tmp_path / "bags")
     settings = bc_floor.FloorSettings(robot="pointmass", episode_steps=20, demos=2)

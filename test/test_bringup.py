@@ -15,7 +15,7 @@ import pytest
 import yaml
 
 from myoe_agent.tools.child_process import die_with_parent
-from myoe_agent.tools.expert_demos import prepare_demos
+from myoe_lab.expert_demos import prepare_demos
 
 pytestmark = pytest.mark.slow
 

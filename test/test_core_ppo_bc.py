@@ -17,7 +17,7 @@ from myoe_agent.core.ppo_bc import (
     valid_transitions,
 )
 from myoe_agent.core.spec import RobotSpec
-from myoe_agent.core.synthetic import random_batch, random_observation
+from myoe_lab.synthetic import random_batch, random_observation
 
 SPEC = RobotSpec(robot="test", task="t", state_dim=5, action_dim=3,
                  action_low=(-2.0, 0.0, -1.0), action_high=(2.0, 1.0, 1.0), goal_dim=2)

@@ -15,7 +15,7 @@ from myoe_agent.core.prefetch import Prefetcher
 from myoe_agent.core.replay import ReplayConfig, ReplayService
 from myoe_agent.core.replay.server import NO_DEMOS
 from myoe_agent.core.update_batches import NoDemos, ReplayBatches
-from myoe_agent.tools.bench_replay import bench_spec, chunks_of, synthetic_episode
+from myoe_lab.bench_replay import bench_spec, chunks_of, synthetic_episode
 
 
 def wait_for(condition, what, timeout=30.0):

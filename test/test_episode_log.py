@@ -5,8 +5,8 @@ import math
 
 import pytest
 
-from myoe_agent.tools import episode_log
-from myoe_agent.tools.report import mean_std
+from myoe_lab import episode_log
+from myoe_lab.report import mean_std
 
 
 def row(mode: str, success: bool, env_steps: int = 0, ret: float = 0.0, episode_id: int = 0,

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from myoe_agent.core import episode_io
-from myoe_agent.tools.expert_demos import prepare_demos
+from myoe_lab.expert_demos import prepare_demos
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -19,7 +19,7 @@ from myoe_agent.core import labels
 from myoe_agent.nodes.actor import ActorNode
 from myoe_agent.nodes.learner import LearnerNode
 from myoe_agent.nodes.replay_server import ReplayServerNode
-from myoe_agent.tools.expert_demos import prepare_demos
+from myoe_lab.expert_demos import prepare_demos
 
 pytestmark = pytest.mark.slow
 

@@ -20,7 +20,7 @@ from rclpy.parameter import Parameter
 from myoe_agent.core.agent import Agent
 from myoe_agent.nodes.learner import LearnerNode
 from myoe_agent.nodes.replay_server import ReplayServerNode
-from myoe_agent.tools.expert_demos import prepare_demos
+from myoe_lab.expert_demos import prepare_demos
 
 EPISODE_STEPS = 40
 CONFIG = '{"runtime.pretrain_updates": 0, "runtime.demo_fraction": 0.25}'

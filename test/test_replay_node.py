@@ -13,7 +13,7 @@ from rclpy.parameter import Parameter
 from myoe_agent import conversions
 from myoe_agent.core.labels import preference_labels
 from myoe_agent.nodes.replay_server import ReplayServerNode
-from myoe_agent.tools.bench_replay import bench_spec, chunks_of, synthetic_episode
+from myoe_lab.bench_replay import bench_spec, chunks_of, synthetic_episode
 
 SPEC = bench_spec(state_dim=3, action_dim=2, cameras=1, size=8)
 

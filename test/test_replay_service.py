@@ -10,7 +10,7 @@ import pytest
 from myoe_agent.core.episode_io import save_episode
 from myoe_agent.core.labels import label_episode, preference_labels
 from myoe_agent.core.replay import Chunk, ReplayConfig, ReplayError, ReplayService
-from myoe_agent.tools.bench_replay import bench_spec, chunks_of, synthetic_episode
+from myoe_lab.bench_replay import bench_spec, chunks_of, synthetic_episode
 
 SPEC = bench_spec(state_dim=3, action_dim=2, cameras=1, size=4)
 OPEN = ReplayConfig(samples_per_insert=0, min_size_to_sample=1)

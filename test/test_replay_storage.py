@@ -12,7 +12,7 @@ import pytest
 
 from myoe_agent.core import episode_io
 from myoe_agent.core.replay import CorruptFileError, DirectoryError, ReplayConfig, ReplayService
-from myoe_agent.tools.bench_replay import bench_spec, chunks_of, synthetic_episode
+from myoe_lab.bench_replay import bench_spec, chunks_of, synthetic_episode
 
 SPEC = bench_spec(state_dim=3, action_dim=2, cameras=1, size=4)
 SMALL = ReplayConfig(capacity=100, positive_capacity=100, samples_per_insert=0,

@@ -9,7 +9,7 @@ from myoe_agent.core.replay.columns import RingColumns, row_bytes
 from myoe_agent.core.replay.sampler import choose_starts, sample_sequences
 from myoe_agent.core.replay.server import replay_layout
 from myoe_agent.core.replay.table import Table
-from myoe_agent.tools.bench_replay import bench_spec, synthetic_episode
+from myoe_lab.bench_replay import bench_spec, synthetic_episode
 
 SPEC = bench_spec(state_dim=3, action_dim=2, cameras=1, size=4)
 LAYOUT = replay_layout(SPEC)

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from myoe_agent.tools import bc_floor, episode_log, report
+from myoe_lab import bc_floor, episode_log, report
 
 
 def write_run(root, task, agent, seed, successes, noise=0.0, robot="metaworld", last_n=4,

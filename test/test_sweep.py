@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from myoe_agent.tools import evaluate, sweep
+from myoe_lab import evaluate, sweep
 
 GRID = {"name": "t", "agents": ["myoe", "mbc"], "seeds": [0, 1],
         "protocol": {"env_steps": 3000, "minutes": 2, "preset": "tiny"},
@@ -69,7 +69,7 @@ def test_evaluate_command_line_gives_back_the_same_protocol(tmp_path):
                                                       "cameras": ["corner2"]}})
     protocol = grid.protocol_for(grid.cells()[-1], tmp_path)
     argv = sweep.evaluate_argv(protocol)
-    assert argv[1:3] == ["-m", "myoe_agent.tools.evaluate"]
+    assert argv[1:3] == ["-m", "myoe_lab.evaluate"]
     parser = argparse.ArgumentParser()
     evaluate.add_arguments(parser, evaluate.Protocol(env_steps=1))
     assert evaluate.protocol_from_args(parser.parse_args(argv[3:])) == protocol
@@ -145,7 +145,7 @@ def test_command_line_overrides_the_yaml(tmp_path):
 
 
 def test_shipped_metaworld_grid():
-    path = Path(__file__).parents[1] / "src/myoe_agent/config/sweep_metaworld.yaml"
+    path = Path(__file__).parents[1] / "src/myoe_lab/config/sweep_metaworld.yaml"
     grid = sweep.grid_from_dict(yaml.safe_load(path.read_text()))
     assert len({task for task, _ in grid.tasks}) >= 6
     assert sum(noise > 0 for _, noise in grid.tasks) >= 2

@@ -3,7 +3,7 @@
 <package format="3">
   <name>myoe_agent</name>
   <version>0.1.0</version>
-  <description>The MYOE agent (QMoP-SSM world model, preference-regret actor-critic, baselines) and the learning nodes: actor, replay server, learner, demo recorder, bringup and tools.</description>
+  <description>The MYOE agent (QMoP-SSM world model, preference-regret actor-critic, baselines) and the learning nodes: actor, replay server, learner, demo recorder, bringup and the demo tools.</description>
   <maintainer email="myoe-ros@users.noreply.github.com">MYOE-ROS developers</maintainer>
   <license>Apache-2.0</license>
 

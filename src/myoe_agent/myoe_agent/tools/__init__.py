@@ -1,1 +1,1 @@
-"""Command-line tools: main job, bringup, demo conversion, benchmarks."""
+"""Command-line tools of the product: bringup and its launcher, demo recording and conversion."""

@@ -1,6 +1,6 @@
 """Reports: a sweep's runs as the paper's tables and as learning curves.
 
-  ./myoe run myoe_agent report runs/sweeps/metaworld --bc-floor docs/bc_floor.csv \
+  ./myoe run myoe_lab report runs/sweeps/metaworld --bc-floor docs/bc_floor.csv \
       --out docs/results
 
 Reads every run.json (and its results.csv) under the given directories; groups runs by
@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from myoe_agent.tools import episode_log
-from myoe_agent.tools.sweep import task_label
+from myoe_lab import episode_log
+from myoe_lab.sweep import task_label
 
 BENCHMARKS = {"metaworld": "Meta-World", "robosuite": "robosuite", "kitchen": "Franka Kitchen",
               "pointmass": "Point mass"}
@@ -105,7 +105,7 @@ def bc_floor_cells(path: str | Path | None) -> dict[str, str]:
     """task label -> "mean ± std" of the BC floor CSV (bc_floor tool), matched on demo noise."""
     if path is None:
         return {}
-    from myoe_agent.tools.bc_floor import floor_by_task, read_csv
+    from myoe_lab.bc_floor import floor_by_task, read_csv
 
     results = read_csv(path)
     out = {}

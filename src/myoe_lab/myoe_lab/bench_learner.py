@@ -1,7 +1,7 @@
 """Benchmark of the learner in the graph: updates/s of the real learner node sampling the real
 replay server over DDS, against the same learner's updates on batches sampled in its process.
 
-  ./myoe run myoe_agent bench_learner [--seconds 30] [--preset cpu] [--depths 0 2]
+  ./myoe run myoe_lab bench_learner [--seconds 30] [--preset cpu] [--depths 0 2]
                                       [--rounds 1] [--out FILE]
 
 First a replay directory is filled with synthetic episodes of a Meta-World sized robot (39-d
@@ -34,8 +34,8 @@ import numpy as np
 
 from myoe_agent.core.replay import ReplayConfig, ReplayService
 from myoe_agent.core.spec import RobotSpec
-from myoe_agent.tools.bench_agent import bench_spec
-from myoe_agent.tools.bench_replay import chunks_of, synthetic_episode
+from myoe_lab.bench_agent import bench_spec
+from myoe_lab.bench_replay import chunks_of, synthetic_episode
 
 OVERRIDES = {"runtime.pretrain_updates": 0}  # online updates, as the learner runs most of a run
 WARMUP_UPDATES = 3

@@ -1,7 +1,7 @@
 # MYOE against Drm-BC and MBC with the same demo bootstrap, and MYOE with the paper's recipe, on
 # two tasks plain BC does not solve from five demos (BC floor: handle-pull-v3 0.47,
 # coffee-push-v3 0.48, docs/bc_floor.md). In-process, one core per cell:
-#   ./myoe run myoe_agent ablation --config ablation_bc_hard.yaml --out docs/results/ablation-bc-hard
+#   ./myoe run myoe_lab ablation --config ablation_bc_hard.yaml --out docs/results/ablation-bc-hard
 recipe: bootstrap
 preset: cpu
 tasks: [handle-pull-v3, coffee-push-v3]

@@ -1,7 +1,7 @@
 """What each part of the demo bootstrap buys: named config variants, learned in-process.
 
-  ./myoe run myoe_agent ablation --config ablation_button_press.yaml            # resumable
-  ./myoe run myoe_agent ablation --config ablation_button_press.yaml --dry-run  # the cells
+  ./myoe run myoe_lab ablation --config ablation_button_press.yaml            # resumable
+  ./myoe run myoe_lab ablation --config ablation_button_press.yaml --dry-run  # the cells
 
 Each cell (variant, task, seed) builds the agent of `recipe` + the variant's overrides, records
 the five demos with the task's scripted expert, then runs `core.train_loop.train_online` for a
@@ -50,7 +50,7 @@ FIELDS = ("variant", "agent", "task", "seed", "env_steps", "updates", "pretrain_
 def load_settings(path: str) -> dict[str, Any]:
     import yaml
 
-    from myoe_agent.tools.bringup import resolve_config
+    from myoe_lab.sweep import resolve_config
 
     data = yaml.safe_load(Path(resolve_config(path)).read_text()) or {}
     defaults = {"recipe": "paper", "preset": "cpu", "robot": "metaworld", "tasks": [],
@@ -78,7 +78,7 @@ def run_cell(s: dict[str, Any], variant: str, task: str, seed: int) -> dict[str,
     from myoe_agent.core.agent import Agent
     from myoe_agent.core.config import load_config
     from myoe_agent.core.train_loop import agent_policy, collect_episode, train_online
-    from myoe_agent.tools.bc_floor import EVAL_SEED_OFFSET
+    from myoe_lab.bc_floor import EVAL_SEED_OFFSET
     from myoe_sim_bridge.envs.registry import make_env
     from myoe_sim_bridge.experts.registry import make_expert
 
@@ -152,7 +152,7 @@ def write_tables(s: dict[str, Any], cells: list[dict[str, Any]], out: Path) -> P
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--config", required=True, help="ablation YAML (path or name in "
-                        "myoe_agent/config)")
+                        "myoe_lab/config)")
     parser.add_argument("--out", default="", help="output folder (default runs/ablation-<name>)")
     parser.add_argument("--dry-run", action="store_true", help="list the cells and stop")
     parser.add_argument("--variants", nargs="+", help="run only these variants")

@@ -1,6 +1,6 @@
 """The evaluation protocol of the paper, through the ROS graph.
 
-  ./myoe run myoe_agent evaluate --task drawer-close-v3 --agent dreamer_bc --seed 1 \
+  ./myoe run myoe_lab evaluate --task drawer-close-v3 --agent dreamer_bc --seed 1 \
       --env-steps 30000 --run-dir runs/sweep/drawer-close-v3/dreamer_bc/seed1
 
 For one task, agent and seed: prepare the expert episodes, train through the learning graph
@@ -36,8 +36,9 @@ from rclpy.signals import SignalHandlerOptions
 from myoe_agent.core.metrics_log import format_duration
 from myoe_agent.nodes import qos
 from myoe_agent.ros_domain import claim_domain_id
-from myoe_agent.tools import episode_log, launch
-from myoe_agent.tools.expert_demos import prepare_demos
+from myoe_agent.tools import launch
+from myoe_lab import episode_log
+from myoe_lab.expert_demos import prepare_demos
 
 VERSIONED = ("torch", "numpy", "mujoco", "metaworld", "robosuite", "gymnasium-robotics",
              "ros-jazzy-rclpy", "safetensors", "rosbags")

@@ -1,5 +1,5 @@
 # The demo bootstrap's parts, added one at a time on the paper's recipe, on button-press-v3.
-#   ./myoe run myoe_agent ablation --config ablation_button_press.yaml --out docs/results/ablation-button-press
+#   ./myoe run myoe_lab ablation --config ablation_button_press.yaml --out docs/results/ablation-button-press
 recipe: paper
 preset: cpu
 tasks: [button-press-v3]

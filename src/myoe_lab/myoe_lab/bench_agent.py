@@ -1,6 +1,6 @@
 """Benchmark the agent: updates/s, acting latency, parameter counts and peak memory per preset.
 
-    ros2 run myoe_agent bench_agent [--presets cpu tiny ...] [--agent myoe] [--updates 20]
+    ros2 run myoe_lab bench_agent [--presets cpu tiny ...] [--agent myoe] [--updates 20]
                                     [--device cpu] [--threads 2] [--set ssm.deter=128 ...]
 
 Each preset runs in a fresh subprocess, so its peak resident memory is its own. Batches are
@@ -39,7 +39,7 @@ def run_one(args: argparse.Namespace) -> dict:
 
     from myoe_agent.core.agent import Agent
     from myoe_agent.core.config import load_config
-    from myoe_agent.core.synthetic import random_batch
+    from myoe_lab.synthetic import random_batch
     torch.set_num_threads(args.threads)
     overrides = dict(_parse_set(args.set))
     if args.batch:
@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> None:
         from myoe_agent.core.precision import cpu_description
         print(f"cpu: {cpu_description()}", flush=True)
     for preset in args.presets:
-        cmd = [sys.executable, "-m", "myoe_agent.tools.bench_agent", "--preset", preset]
+        cmd = [sys.executable, "-m", "myoe_lab.bench_agent", "--preset", preset]
         for key in ("agent", "updates", "warmup", "acts", "batch", "length", "device",
                     "threads"):
             cmd += [f"--{key}", str(getattr(args, key))]

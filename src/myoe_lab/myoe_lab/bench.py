@@ -1,6 +1,6 @@
 """How fast the stack runs: every benchmark in one command, printed and written to a file.
 
-  ./myoe run myoe_agent bench --out docs/bench.txt [--seconds 20] [--updates 5]
+  ./myoe run myoe_lab bench --out docs/bench.txt [--seconds 20] [--updates 5]
 
 Sections, each figure beside the baseline it is a ratio to, measured in the same run:
   1. closed loop: env steps/s through the ROS graph (sim_bridge + actor processes over DDS)
@@ -71,7 +71,7 @@ def header(report: Report, args: argparse.Namespace) -> None:
     import torch
 
     from myoe_agent.core.precision import cpu_description
-    from myoe_agent.tools.evaluate import git_commit
+    from myoe_lab.evaluate import git_commit
 
     gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "no GPU"
     report.say(f"bench: {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} CPUs "
@@ -85,7 +85,7 @@ def header(report: Report, args: argparse.Namespace) -> None:
 
 
 def closed_loop(report: Report, args: argparse.Namespace) -> None:
-    from myoe_agent.tools import bench_graph
+    from myoe_lab import bench_graph
 
     report.section(f"1. closed loop, preset {args.preset}, eval mode, 1 actor")
     import torch
@@ -109,7 +109,7 @@ def closed_loop(report: Report, args: argparse.Namespace) -> None:
 def latency(report: Report, args: argparse.Namespace) -> None:
     import torch
 
-    from myoe_agent.tools import bench_graph
+    from myoe_lab import bench_graph
 
     report.section("2. actor inference latency (message decode + agent.act, batch 1, 1 thread)")
     torch.set_num_threads(1)
@@ -134,7 +134,7 @@ def agent_row(preset: str, args: argparse.Namespace, device: str = "cpu",
     if key in _ROWS:
         return _ROWS[key]
     updates = args.heavy_updates if preset == "paper_12m" else args.updates
-    cmd = [sys.executable, "-m", "myoe_agent.tools.bench_agent", "--preset", preset,
+    cmd = [sys.executable, "-m", "myoe_lab.bench_agent", "--preset", preset,
            "--updates", str(updates), "--warmup", "1", "--acts", "50", "--device", device,
            "--threads", str(threads), "--batch", str(batch)]
     try:
@@ -153,7 +153,7 @@ def agent_row(preset: str, args: argparse.Namespace, device: str = "cpu",
 def learner(report: Report, args: argparse.Namespace) -> None:
     import torch
 
-    from myoe_agent.tools.bench_agent import precision
+    from myoe_lab.bench_agent import precision
 
     report.section(f"3. learner updates/s per preset (myoe, batch 16 x 64, {args.threads} torch "
                    "thread(s); median and best of the timed updates; CUDA where a GPU is lent)")
@@ -183,7 +183,7 @@ def learner(report: Report, args: argparse.Namespace) -> None:
 
 def replay(report: Report, args: argparse.Namespace) -> None:
     report.section(f"4. replay server: {args.replay_steps:,} steps, one 64x64 camera")
-    cmd = [sys.executable, "-m", "myoe_agent.tools.bench_replay", "--steps",
+    cmd = [sys.executable, "-m", "myoe_lab.bench_replay", "--steps",
            str(args.replay_steps), "--ros"]
     proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                           env=dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"))
@@ -201,7 +201,7 @@ def pixel_row(size: int, args: argparse.Namespace) -> tuple[float, float, float]
     from myoe_agent.core.agent import Agent
     from myoe_agent.core.config import load_config
     from myoe_agent.core.spec import RobotSpec
-    from myoe_agent.core.synthetic import random_batch
+    from myoe_lab.synthetic import random_batch
 
     spec = RobotSpec(robot="bench", task="bench", state_dim=39, action_dim=4,
                      action_low=(-1.0,) * 4, action_high=(1.0,) * 4, camera_names=("front",),
@@ -267,7 +267,7 @@ def scaling(report: Report, args: argparse.Namespace) -> None:
     report.flush()
     report.say("actors, tiny preset, eval mode (robot + actor processes per actor, "
                "OMP_NUM_THREADS=1 in the nodes):")
-    from myoe_agent.tools import bench_graph
+    from myoe_lab import bench_graph
 
     speeds = {}
     for n in (1, 2):
@@ -279,7 +279,7 @@ def scaling(report: Report, args: argparse.Namespace) -> None:
 
 
 def learner_graph(report: Report, args: argparse.Namespace) -> None:
-    from myoe_agent.tools import bench_learner
+    from myoe_lab import bench_learner
 
     report.section(f"6. learner in the graph (learner + replay_server processes over DDS) "
                    f"against in-process batches, preset {args.preset}")

@@ -1,6 +1,6 @@
 """The behaviour-cloning floor of a task: how well plain BC from the five demos does on its own.
 
-  ./myoe run myoe_agent bc_floor --tasks drawer-close-v3 reach-v3 --noise 0 0.3 --seeds 0 1 \
+  ./myoe run myoe_lab bc_floor --tasks drawer-close-v3 reach-v3 --noise 0 0.3 --seeds 0 1 \
       --out docs/bc_floor
 
 Per task, demo-noise setting and seed: the five expert episodes the evaluation protocol would
@@ -170,7 +170,7 @@ def prepare_cell_demos(robot: str, task: str, noise: float, seed: int, settings:
                        out: Path) -> Path:
     """The demos of one cell: as `evaluate` prepares them, except that noisy demos are always
     recorded from the (noisy) scripted expert, since shipped bags hold noise-free ones."""
-    from myoe_agent.tools import expert_demos
+    from myoe_lab import expert_demos
 
     if noise > 0 and expert_demos.shipped_bag_dir(robot, task) is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -330,7 +330,7 @@ def main(argv: list[str] | None = None) -> int:
     table = markdown_table(results, settings)
     out.with_suffix(".md").write_text(
         "# BC floor\n\nPlain behaviour cloning from the five expert demos each run of the "
-        "evaluation protocol gets, per task and demo noise (written by `./myoe run myoe_agent "
+        "evaluation protocol gets, per task and demo noise (written by `./myoe run myoe_lab "
         "bc_floor`; the commands are in docs/results.md).\n\n" + table)
     print(table, flush=True)
     return 0

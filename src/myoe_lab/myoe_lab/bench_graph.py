@@ -1,7 +1,7 @@
 """Benchmark of the closed loop: env steps/s through the ROS graph against a plain in-process
 loop with the same policy and simulator, and the actor's inference latency per observation.
 
-  ./myoe run myoe_agent bench_graph [--seconds 30] [--preset cpu] [--out docs/bench_graph.txt]
+  ./myoe run myoe_lab bench_graph [--seconds 30] [--preset cpu] [--out docs/bench_graph.txt]
 
 Both loops run the same agent preset (eval mode, deterministic) on the same simulator and
 episode length, one after the other in the same run, so the ratio is fair on a noisy machine.

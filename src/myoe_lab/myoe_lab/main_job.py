@@ -3,7 +3,7 @@
   ./myoe main                       # the defaults: ~20 minutes on 2 CPU cores
   ./myoe main --minutes 5 --preset tiny --run-dir runs/quick
 
-The evaluation protocol (tools/evaluate.py) with a wall-clock budget: it prepares the five
+The evaluation protocol (myoe_lab/evaluate.py) with a wall-clock budget: it prepares the five
 expert episodes, starts the learning graph (sim bridge, actor, replay server, learner) as
 separate processes, runs an evaluation round of deterministic episodes after every few training
 episodes and prints the success rate as it goes. At the end every node is stopped (each saves
@@ -18,7 +18,7 @@ import os
 import sys
 
 from myoe_agent.core.metrics_log import format_duration
-from myoe_agent.tools import episode_log, evaluate
+from myoe_lab import episode_log, evaluate
 
 MAIN_DEFAULTS = evaluate.Protocol(minutes=20.0, last_n=20, episode_steps=150,
                                   eval_interval=5, eval_episodes=5)

@@ -1,7 +1,7 @@
 # The Meta-World sweep of docs/results.md: MYOE against Drm-BC, MBC and PPO-BC, CPU-sized.
-#   ./myoe run myoe_agent sweep --config sweep_metaworld.yaml --dry-run   # cells, estimate
-#   ./myoe run myoe_agent sweep --config sweep_metaworld.yaml             # resumable
-#   ./myoe run myoe_agent report runs/sweeps/metaworld --bc-floor docs/bc_floor.csv \
+#   ./myoe run myoe_lab sweep --config sweep_metaworld.yaml --dry-run   # cells, estimate
+#   ./myoe run myoe_lab sweep --config sweep_metaworld.yaml             # resumable
+#   ./myoe run myoe_lab report runs/sweeps/metaworld --bc-floor docs/bc_floor.csv \
 #       --out docs/results
 # Tasks chosen from the BC-floor measurement (docs/bc_floor.md: plain BC from the same five
 # demos, 3 seeds x 50 episodes): five where BC alone stays under 0.7 with perfect demos, and the

@@ -1,7 +1,7 @@
 """Sweeps: the evaluation protocol over a grid of tasks x agents x seeds, resumable.
 
-  ./myoe run myoe_agent sweep --config sweep_metaworld.yaml [--dry-run]
-  ./myoe run myoe_agent sweep --name quick --tasks reach-v3 --agents myoe mbc --seeds 0 1 \
+  ./myoe run myoe_lab sweep --config sweep_metaworld.yaml [--dry-run]
+  ./myoe run myoe_lab sweep --name quick --tasks reach-v3 --agents myoe mbc --seeds 0 1 \
       --env-steps 5000 --minutes 3 [--demo-noise 0.3]
 
 Every cell (task, demo noise, agent, seed) runs `evaluate` in its own process (a crashed run
@@ -46,7 +46,7 @@ from myoe_agent.core.metrics_log import format_duration
 from myoe_agent.ros_domain import claim_domain_id
 from myoe_agent.tools import launch
 from myoe_agent.tools.child_process import die_with_parent
-from myoe_agent.tools.evaluate import Protocol
+from myoe_lab.evaluate import Protocol
 
 PER_CELL = ("task", "agent", "seed", "demo_noise", "run_dir")  # set by the grid, not protocol
 DEFAULT_PROTOCOL = {"env_steps": 15_000, "minutes": 5.0, "last_n": 20}  # CPU-sized
@@ -154,17 +154,17 @@ def grid_from_dict(data: dict[str, Any]) -> Grid:
 
 
 def resolve_config(name: str) -> Path:
-    """A path, or the name of a YAML in myoe_agent's share/config."""
+    """A path, or the name of a YAML in myoe_lab's share/config."""
     path = Path(name)
     if path.is_file():
         return path
     from ament_index_python.packages import get_package_share_directory
 
-    shared = Path(get_package_share_directory("myoe_agent")) / "config" / name
+    shared = Path(get_package_share_directory("myoe_lab")) / "config" / name
     for candidate in (shared, shared.with_suffix(".yaml")):
         if candidate.is_file():
             return candidate
-    raise ValueError(f"no sweep config {name!r} (a path, or a file in {shared.parent})")
+    raise ValueError(f"no config {name!r} (a path, or a file in {shared.parent})")
 
 
 def cell_state(protocol: Protocol) -> str:
@@ -194,7 +194,7 @@ def cell_state(protocol: Protocol) -> str:
 
 def evaluate_argv(protocol: Protocol) -> list[str]:
     """The `evaluate` command line of a protocol."""
-    argv = [sys.executable, "-m", "myoe_agent.tools.evaluate"]
+    argv = [sys.executable, "-m", "myoe_lab.evaluate"]
     for f in dataclasses.fields(Protocol):
         value = getattr(protocol, f.name)
         flag = "--" + f.name.replace("_", "-")
@@ -369,7 +369,7 @@ def grid_from_args(args: argparse.Namespace) -> Grid:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--config", help="grid YAML (a path or a name in myoe_agent/config)")
+    parser.add_argument("--config", help="grid YAML (a path or a name in myoe_lab/config)")
     parser.add_argument("--name", help="sweep name (directory under --root)")
     parser.add_argument("--tasks", nargs="+")
     parser.add_argument("--agents", nargs="+")
@@ -423,7 +423,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     print(f"[sweep] {grid.name}: {counts['done']} cells were done, ran {counts['ran']} "
           f"({counts['failed']} failed) in {format_duration(time.monotonic() - start)}; "
-          f"report: ./myoe run myoe_agent report {root}", flush=True)
+          f"report: ./myoe run myoe_lab report {root}", flush=True)
     return 1 if counts["failed"] else 0
 
 

@@ -1,6 +1,6 @@
 """Replay benchmark: insert and sample throughput, and memory per million stored steps.
 
-  ./myoe exec python -m myoe_agent.tools.bench_replay [--steps 20000] [--cameras 1]
+  ./myoe exec python -m myoe_lab.bench_replay [--steps 20000] [--cameras 1]
 
 Inserts synthetic episodes (Meta-World sized by default: 39-d state, 4-d action, one 64x64
 camera) through ReplayService.insert, so the figure includes the checks, labelling and the
