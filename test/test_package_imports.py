@@ -225,7 +225,8 @@ def test_the_checks_see_what_they_look_for():
     assert any(package_of(n) == "torch" for n, _, eager in imports("myoe_agent.core.agent")
                if eager)
     assert "rclpy" in checked_names() and "myoe_msgs" in checked_names()
-    assert "myoe_agent" in project_edges()["myoe_sim_bridge"]
-    assert "myoe_agent.core.agent" in eager_closure(["myoe_agent.core.train_loop"])
+    assert {"myoe_agent", "myoe_sim_bridge"} <= project_edges()["myoe_lab"]
+    assert {"myoe_agent", "myoe_agent.core", "myoe_agent.core.presets"} <= eager_closure(
+        ["myoe_agent.core.agent"])  # the packages' __init__ and what config.py imports
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) == []
