@@ -118,6 +118,12 @@ rm -f install/.myoe-build
 # a file moved or deleted in src/ leaves a dangling link of the symlink install in build/ and
 # install/, on which the next build stops ("can't copy ...: doesn't exist")
 find build install -xtype l -delete 2>/dev/null || true
+# and the executables of an entry point that moved or went stay in install/<pkg>/lib/<pkg>/, where
+# `ros2 run` would still offer them: colcon writes each Python package's anew
+for setup_py in src/*/setup.py; do
+  pkg="$(basename "$(dirname "$setup_py")")"
+  rm -rf "install/$pkg/lib/$pkg"
+done
 if ! colcon --log-base log build --base-paths src --symlink-install \
       --event-handlers console_cohesion- status- summary+ \
       --cmake-args -DBUILD_TESTING=OFF "-DPython3_EXECUTABLE=$venv/bin/python" \
