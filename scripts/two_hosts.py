@@ -285,8 +285,8 @@ def _write_json(path: Path, data: dict) -> None:
 def main_job(args: argparse.Namespace) -> int:
     """The main job's graph with the learner and replay on one host, sim and actor on the other."""
     from myoe_agent.ros_domain import claim_domain_id
-    from myoe_agent.tools import evaluate
-    from myoe_agent.tools.expert_demos import prepare_demos
+    from myoe_lab import evaluate
+    from myoe_lab.expert_demos import prepare_demos
 
     reason = unavailable()
     if reason:

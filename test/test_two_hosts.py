@@ -29,7 +29,7 @@ from pathlib import Path
 
 import pytest
 
-from myoe_agent.tools.expert_demos import prepare_demos
+from myoe_lab.expert_demos import prepare_demos
 
 pytestmark = pytest.mark.slow
 
