@@ -15,7 +15,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import pytest  # noqa: E402
 
-from myoe_agent.ros_domain import claim_domain_id  # noqa: E402 (after the environment)
+from myoe_robot_interface.ros_domain import claim_domain_id  # noqa: E402 (after the environment)
 
 claim_domain_id()  # this session's own domain; child processes inherit it
 
@@ -26,8 +26,13 @@ pytest_plugins = ["ros_harness"]
 def one_torch_thread():
     """Small models on a shared 2-core machine run fastest, and steadiest, on one torch thread
     (as the nodes do: their torch_threads parameter); a second busy-waiting thread stalls
-    whenever another process holds the cores."""
-    import torch
+    whenever another process holds the cores. Without torch (the drivers' tests on a robot
+    computer: test_no_torch.py) there is nothing to set."""
+    try:
+        import torch
+    except ImportError:
+        yield
+        return
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)

@@ -13,8 +13,8 @@ from std_srvs.srv import Trigger
 
 from myoe_7bot_driver import sevenbot_protocol as proto
 from myoe_7bot_driver.sevenbot_node import SevenBotNode
-from myoe_agent.hardware.episode_client import EpisodeClient, spec_from
-from myoe_agent.hardware.hardware_node import Phase
+from myoe_robot_interface.hardware.episode_client import EpisodeClient, spec_from
+from myoe_robot_interface.hardware.hardware_node import Phase
 
 RATE, STEPS = 20.0, 12
 TARGET = [0.3, 0.2, 0.1, 0.0, -0.2, 0.1]

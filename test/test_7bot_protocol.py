@@ -9,8 +9,8 @@ import pytest
 from myoe_7bot_driver import sevenbot_protocol as proto
 from myoe_7bot_driver.emulator import SevenBotEmulator
 from myoe_7bot_driver.sevenbot_arm import SevenBotArm
-from myoe_agent.hardware.backend import SerialFault
-from myoe_agent.hardware.robot_config import default_config_path, load_robot_config
+from myoe_robot_interface.hardware.backend import SerialFault
+from myoe_robot_interface.hardware.robot_config import default_config_path, load_robot_config
 
 CONFIG = load_robot_config(default_config_path("myoe_7bot_driver", "sevenbot.yaml"))
 

@@ -11,10 +11,10 @@ import dataclasses
 import pytest
 from rclpy.parameter import Parameter
 
-from myoe_agent.core.spec import RobotSpec
 from myoe_agent.nodes.actor import ActorNode
 from myoe_agent.nodes.ratio_hold import holds_for_learner
 from myoe_agent.nodes.replay_server import ReplayServerNode
+from myoe_robot_interface.spec import RobotSpec
 
 EPISODE_STEPS = 20  # 21 rows an episode
 RATIO = dict(samples_per_insert=4.0, min_size_to_sample=1, error_buffer=16.0,
@@ -106,7 +106,7 @@ def test_an_actor_waits_for_the_first_weights_then_acts_with_them(ros_mt, tmp_pa
     from myoe_agent.core import weights_codec
     from myoe_agent.core.agent import Agent
     from myoe_agent.core.config import load_config
-    from myoe_agent.nodes import qos
+    from myoe_robot_interface import qos
 
     ros = ros_mt
     replay, actor = graph(ros, tmp_path, wait_for_weights=True)

@@ -17,8 +17,8 @@ from myoe_agent.bags.errors import BagError
 from myoe_agent.bags.foreign import read_mapped
 from myoe_agent.bags.typestore import default_typestore
 from myoe_agent.core.episode_io import load_episode
-from myoe_agent.core.spec import RobotSpec
 from myoe_agent.tools import bag_to_episodes
+from myoe_robot_interface.spec import RobotSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "src" / "myoe_agent" / "config" / "mapping_px100.yaml"

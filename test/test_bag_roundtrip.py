@@ -13,11 +13,11 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from ruamel.yaml import YAML
 
-from myoe_agent import conversions
 from myoe_agent.bags import converter, synthetic, typestore
 from myoe_agent.bags.recording import RecorderOptions
 from myoe_agent.core.episode_io import load_episode
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface import conversions
+from myoe_robot_interface.spec import RobotSpec
 
 SPEC = synthetic.small_spec()
 

@@ -8,11 +8,11 @@ from myoe_msgs.srv import Reset
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image
 
-from myoe_agent import conversions
-from myoe_agent.hardware.camera import Camera, CameraError
-from myoe_agent.hardware.episode_client import EpisodeClient
-from myoe_agent.nodes.camera import CameraNode
 from myoe_px100_driver.px100_node import Px100Node
+from myoe_robot_interface import conversions
+from myoe_robot_interface.hardware.camera import Camera, CameraError
+from myoe_robot_interface.hardware.camera_node import CameraNode
+from myoe_robot_interface.hardware.episode_client import EpisodeClient
 
 
 @pytest.fixture

@@ -4,34 +4,35 @@ import numpy as np
 import pytest
 from myoe_msgs.msg import Action, NamedTensor
 
-from myoe_agent import conversions
+from myoe_agent import tensor_conversions
+from myoe_robot_interface import conversions
 
 
 @pytest.mark.parametrize("dtype", ["float32", "uint8", "bool", "int64", "float16"])
 def test_tensor_round_trip(dtype):
     array = (np.arange(24).reshape(2, 3, 4) % 2).astype(dtype)
-    back = conversions.tensor_to_array(conversions.array_to_tensor("x", array))
+    back = tensor_conversions.tensor_to_array(tensor_conversions.array_to_tensor("x", array))
     assert back.dtype == array.dtype and back.shape == array.shape
     np.testing.assert_array_equal(back, array)
 
 
 def test_tensor_with_wrong_byte_count_is_refused():
-    msg = conversions.array_to_tensor("x", np.zeros((2, 3), np.float32))
+    msg = tensor_conversions.array_to_tensor("x", np.zeros((2, 3), np.float32))
     msg.shape = [2, 4]
     with pytest.raises(conversions.ConversionError, match="bytes for shape"):
-        conversions.tensor_to_array(msg)
+        tensor_conversions.tensor_to_array(msg)
 
 
 def test_tensor_with_object_dtype_is_refused():
     msg = NamedTensor(name="x", dtype="object", shape=[1], data=b"\x00" * 8)
     with pytest.raises(conversions.ConversionError, match="not allowed"):
-        conversions.tensor_to_array(msg)
+        tensor_conversions.tensor_to_array(msg)
 
 
 def test_duplicated_tensor_names_are_refused():
-    t = conversions.array_to_tensor("x", np.zeros(2, np.float32))
+    t = tensor_conversions.array_to_tensor("x", np.zeros(2, np.float32))
     with pytest.raises(conversions.ConversionError, match="twice"):
-        conversions.tensors_to_arrays([t, t])
+        tensor_conversions.tensors_to_arrays([t, t])
 
 
 def test_action_checks_size_and_finiteness():

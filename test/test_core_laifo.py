@@ -9,8 +9,8 @@ import torch
 from myoe_agent.core.agent import Agent
 from myoe_agent.core.config import load_config
 from myoe_agent.core.laifo import Discriminator, LAIfOModel, discriminator_loss, imitation_reward
-from myoe_agent.core.spec import RobotSpec
 from myoe_agent.core.synthetic import random_batch, random_observation
+from myoe_robot_interface.spec import RobotSpec
 
 SPEC = RobotSpec(robot="test", task="t", state_dim=4, action_dim=2,
                  action_low=(-1.0, -1.0), action_high=(1.0, 1.0), goal_dim=2)

@@ -47,8 +47,8 @@ def test_published_demos_reach_the_replay_server(ros, tmp_path):
     answer = ros.call(sampler, Sample.Request(table="positive", batch_size=8,
                                               sequence_length=5, timeout_s=0.0))
     assert answer.ready, answer.message
-    from myoe_agent import conversions
-    batch = conversions.tensors_to_arrays(answer.batch.tensors)
+    from myoe_agent import tensor_conversions
+    batch = tensor_conversions.tensors_to_arrays(answer.batch.tensors)
     published = {}
     for stream in streams:
         for role, _, msg in stream:

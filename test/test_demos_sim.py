@@ -69,8 +69,9 @@ def test_scripted_expert_demo_reaches_the_replay_server(ros, tmp_path):
     answer = ros.call(sampler, Sample.Request(table="positive", batch_size=1,
                                               sequence_length=rows, timeout_s=0.0))
     assert answer.ready, answer.message
-    from myoe_agent import conversions
-    batch = {k: v[0] for k, v in conversions.tensors_to_arrays(answer.batch.tensors).items()}
+    from myoe_agent import tensor_conversions
+    arrays = tensor_conversions.tensors_to_arrays(answer.batch.tensors)
+    batch = {k: v[0] for k, v in arrays.items()}
     for t, msg in enumerate(observations[:rows]):
         np.testing.assert_array_equal(batch["state"][t], np.asarray(msg.state, np.float32))
         assert batch["reward"][t] == np.float32(msg.reward)

@@ -5,7 +5,7 @@ import pytest
 
 from myoe_agent.core import episode
 from myoe_agent.core.episode_buffer import EpisodeBuffer
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 SPEC = RobotSpec(robot="t", task="t", state_dim=3, action_dim=2, action_low=(-1, -1),
                  action_high=(1, 1))

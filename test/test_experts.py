@@ -6,7 +6,7 @@ import types
 import numpy as np
 import pytest
 
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 from myoe_sim_bridge.envs.registry import make_env
 from myoe_sim_bridge.experts.noise import NoisyExpert
 from myoe_sim_bridge.experts.registry import expert_tasks, make_expert

@@ -6,8 +6,9 @@ from myoe_msgs.msg import Observation
 from myoe_msgs.srv import GetSpec, Sample
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from myoe_agent import conversions
-from myoe_agent.core.spec import RobotSpec
+from myoe_agent import tensor_conversions
+from myoe_robot_interface import conversions
+from myoe_robot_interface.spec import RobotSpec
 
 
 def test_observation_with_image_arrives_intact(ros):
@@ -54,7 +55,7 @@ def test_custom_services_answer(ros):
     def sample(request, response):
         batch = np.arange(request.batch_size * request.sequence_length, dtype=np.float32)
         response.ready = True
-        response.batch.tensors = [conversions.array_to_tensor(
+        response.batch.tensors = [tensor_conversions.array_to_tensor(
             "reward", batch.reshape(request.batch_size, request.sequence_length))]
         return response
 
@@ -67,5 +68,5 @@ def test_custom_services_answer(ros):
     request = Sample.Request(table="main", batch_size=3, sequence_length=4)
     answer = ros.call(client_node.create_client(Sample, "sample"), request)
     assert answer.ready
-    arrays = conversions.tensors_to_arrays(answer.batch.tensors)
+    arrays = tensor_conversions.tensors_to_arrays(answer.batch.tensors)
     np.testing.assert_array_equal(arrays["reward"], np.arange(12, dtype=np.float32).reshape(3, 4))

@@ -7,12 +7,12 @@ import time
 import numpy as np
 import pytest
 
-from myoe_agent.hardware.robot_config import default_config_path, load_robot_config
-from myoe_agent.hardware.safety import SafetyLimiter
 from myoe_px100_driver import xl430
 from myoe_px100_driver.dynamixel_bus import DynamixelError
 from myoe_px100_driver.emulator import DynamixelBusEmulator, SimulatedClock
 from myoe_px100_driver.px100_arm import Px100Arm, gripper_pwm
+from myoe_robot_interface.hardware.robot_config import default_config_path, load_robot_config
+from myoe_robot_interface.hardware.safety import SafetyLimiter
 
 CONFIG = load_robot_config(default_config_path("myoe_px100_driver", "px100.yaml"))
 IDS = [j["id"] for j in CONFIG["joints"]]

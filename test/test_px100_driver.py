@@ -14,12 +14,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 
-from myoe_agent import conversions
-from myoe_agent.hardware.episode_client import EpisodeClient, spec_from
-from myoe_agent.hardware.hardware_node import Phase
-from myoe_agent.hardware.messages import level_name
 from myoe_px100_driver import xl430
 from myoe_px100_driver.px100_node import Px100Node
+from myoe_robot_interface import conversions
+from myoe_robot_interface.hardware.episode_client import EpisodeClient, spec_from
+from myoe_robot_interface.hardware.hardware_node import Phase
+from myoe_robot_interface.hardware.messages import level_name
 
 RATE, STEPS = 20.0, 15
 TARGET = np.array([0.3, -0.3, 0.7, 0.8, 0.2])

@@ -15,11 +15,11 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from myoe_agent import conversions
 from myoe_agent.bags import converter, synthetic
 from myoe_agent.bags.metadata import KEY_EPISODES, custom_json, read_metadata
 from myoe_agent.nodes.record_demo import RecordDemoNode
 from myoe_agent.tools.child_process import die_with_parent
+from myoe_robot_interface import conversions
 
 SPEC = synthetic.small_spec()
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)

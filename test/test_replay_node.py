@@ -10,10 +10,11 @@ from myoe_msgs.srv import GetSpec, InsertChunk, Sample, Stats
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
 
-from myoe_agent import conversions
+from myoe_agent import tensor_conversions
 from myoe_agent.core.labels import preference_labels
 from myoe_agent.nodes.replay_server import ReplayServerNode
 from myoe_agent.tools.bench_replay import bench_spec, chunks_of, synthetic_episode
+from myoe_robot_interface import conversions
 
 SPEC = bench_spec(state_dim=3, action_dim=2, cameras=1, size=8)
 
@@ -36,7 +37,7 @@ class Spinning:
 
 
 def chunk_msg(columns, episode_id, index, final, **kwargs):
-    return conversions.episode_to_chunk(columns, source="actor", episode_id=episode_id,
+    return tensor_conversions.episode_to_chunk(columns, source="actor", episode_id=episode_id,
                                         chunk_index=index, is_final=final, **kwargs)
 
 
@@ -87,7 +88,7 @@ def test_insert_sample_stats_and_restart_over_dds(ros, tmp_path):
 
     answer = ros.call(sample, Sample.Request(table="main", batch_size=64, sequence_length=5))
     assert answer.ready, answer.message
-    batch = conversions.tensors_to_arrays(answer.batch.tensors)
+    batch = tensor_conversions.tensors_to_arrays(answer.batch.tensors)
     assert batch["image/cam0"].shape == (64, 5, 8, 8, 3) and batch["valid"][:, :5].any()
     marker = batch["state"][:, 0, 0]
     assert set(marker[batch["valid"][:, 0]].tolist()) == {1.0, 2.0, 3.0}
@@ -102,7 +103,7 @@ def test_insert_sample_stats_and_restart_over_dds(ros, tmp_path):
 
     answer = ros.call(sample, Sample.Request(table="positive", batch_size=64,
                                                 sequence_length=10))
-    positive = conversions.tensors_to_arrays(answer.batch.tensors)
+    positive = tensor_conversions.tensors_to_arrays(answer.batch.tensors)
     assert answer.ready and set(positive["state"][:, 0, 0].tolist()) <= {1.0, 3.0}
     short = positive["state"][:, 0, 0] == 3  # the 6-step expert episode is padded
     assert short.any() and positive["valid"][~short].all()

@@ -8,9 +8,9 @@ import threading
 import numpy as np
 import pytest
 
-from myoe_agent.hardware.backend import JointReading
-from myoe_agent.hardware.motion import RecoveredActions, joints_off, move_to
-from myoe_agent.hardware.safety import (
+from myoe_robot_interface.hardware.backend import JointReading
+from myoe_robot_interface.hardware.motion import RecoveredActions, joints_off, move_to
+from myoe_robot_interface.hardware.safety import (
     ActionGate,
     JointLimits,
     SafetyLimiter,

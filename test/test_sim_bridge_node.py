@@ -8,8 +8,7 @@ from myoe_msgs.srv import GetSpec, Reset, Stats
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, JointState
 
-from myoe_agent import conversions
-from myoe_agent.nodes import qos
+from myoe_robot_interface import conversions, qos
 from myoe_sim_bridge.expert_node import ExpertNode
 from myoe_sim_bridge.sim_bridge_node import SimBridgeNode
 

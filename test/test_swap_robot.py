@@ -24,8 +24,8 @@ from myoe_msgs.srv import Stats
 from std_msgs.msg import Bool
 
 from myoe_agent.core.episode_io import load_episode
-from myoe_agent.nodes import qos
 from myoe_agent.tools import bringup, launch
+from myoe_robot_interface import qos
 
 pytestmark = pytest.mark.slow
 

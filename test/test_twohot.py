@@ -13,8 +13,8 @@ from myoe_agent.core.agent import Agent
 from myoe_agent.core.config import PRESETS, RECIPES, load_config
 from myoe_agent.core.returns import replay_returns
 from myoe_agent.core.scalar_heads import MSEHead, TwoHotHead
-from myoe_agent.core.spec import RobotSpec
 from myoe_agent.core.synthetic import random_batch
+from myoe_robot_interface.spec import RobotSpec
 
 SPEC = RobotSpec(robot="test", task="t", state_dim=5, action_dim=3,
                  action_low=(-2.0, 0.0, -1.0), action_high=(2.0, 1.0, 1.0), goal_dim=2)

@@ -20,9 +20,9 @@ def console_scripts(package: str) -> list[str]:
     return re.findall(r"'([a-z0-9_]+) = [a-z0-9_.]+:main'", setup)
 
 
-def test_layout_has_the_five_packages():
+def test_layout_has_the_six_packages():
     assert PACKAGES == ["myoe_7bot_driver", "myoe_agent", "myoe_msgs", "myoe_px100_driver",
-                        "myoe_sim_bridge"]
+                        "myoe_robot_interface", "myoe_sim_bridge"]
 
 
 @pytest.mark.parametrize("package", PACKAGES)

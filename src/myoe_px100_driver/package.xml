@@ -12,7 +12,7 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>myoe_msgs</exec_depend>
-  <exec_depend>myoe_agent</exec_depend>
+  <exec_depend>myoe_robot_interface</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>dynamixel_sdk</exec_depend>

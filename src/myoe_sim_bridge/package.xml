@@ -12,7 +12,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>myoe_msgs</exec_depend>
-  <exec_depend>myoe_agent</exec_depend>
+  <exec_depend>myoe_robot_interface</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <!-- Python packages from PyPI without rosdep keys (torch, mujoco, ...) are pinned in

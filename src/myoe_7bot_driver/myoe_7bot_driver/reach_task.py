@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from myoe_agent.hardware.backend import HardwareTask, JointReading, sparse_reward
-from myoe_agent.hardware.safety import JointLimits
+from myoe_robot_interface.hardware.backend import HardwareTask, JointReading, sparse_reward
+from myoe_robot_interface.hardware.safety import JointLimits
 
 REWARDS = ("sparse", "dense")
 

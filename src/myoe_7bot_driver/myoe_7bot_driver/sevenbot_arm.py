@@ -19,7 +19,7 @@ import numpy as np
 import serial
 
 from myoe_7bot_driver import sevenbot_protocol as proto
-from myoe_agent.hardware.backend import JointReading, RobotBackend, SerialFault
+from myoe_robot_interface.hardware.backend import JointReading, RobotBackend, SerialFault
 
 CAUSES = ("check the arm's power supply, the USB cable, that the port is the 7Bot's and no "
           "other program holds it, the baud rate (115200), and that the arm runs the V2 "

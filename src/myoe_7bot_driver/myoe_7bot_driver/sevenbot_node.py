@@ -1,7 +1,7 @@
 """sevenbot_driver: the 7Bot behind the robot interface (see
-`myoe_agent.hardware.hardware_node` for the shared topics and services), for reaching a target
-joint configuration. Torque off (e-stop, torque_enable false, teach mode) is the 7Bot's forceless
-mode: the arm goes limp and a person can move it.
+`myoe_robot_interface.hardware.hardware_node` for the shared topics and services), for reaching
+a target joint configuration. Torque off (e-stop, torque_enable false, teach mode) is the 7Bot's
+forceless mode: the arm goes limp and a person can move it.
 
   ./myoe run myoe_7bot_driver sevenbot_driver --ros-args -p emulate:=true
 """
@@ -19,10 +19,10 @@ from rclpy.parameter import Parameter
 from myoe_7bot_driver.emulator import SevenBotEmulator
 from myoe_7bot_driver.reach_task import ReachTask
 from myoe_7bot_driver.sevenbot_arm import SevenBotArm, degrees_per_tick
-from myoe_agent.hardware.backend import SerialFault
-from myoe_agent.hardware.hardware_node import HardwareNode
-from myoe_agent.nodes import params
-from myoe_agent.nodes.spin import spin
+from myoe_robot_interface import params
+from myoe_robot_interface.hardware.backend import SerialFault
+from myoe_robot_interface.hardware.hardware_node import HardwareNode
+from myoe_robot_interface.spin import spin
 
 
 class SevenBotNode(HardwareNode):

@@ -16,7 +16,7 @@ import dynamixel_sdk as sdk
 import serial
 from dynamixel_sdk import protocol2_packet_handler as p2
 
-from myoe_agent.hardware.backend import SerialFault
+from myoe_robot_interface.hardware.backend import SerialFault
 
 CAUSES = ("check that the arm's power supply is on (12 V), that the baud rate matches the "
           "servos' (PincherX-100: 1000000), that the U2D2 adapter is plugged in and is the port "

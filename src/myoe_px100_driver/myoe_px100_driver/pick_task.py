@@ -8,7 +8,7 @@ import threading
 
 import numpy as np
 
-from myoe_agent.hardware.backend import HardwareTask, JointReading
+from myoe_robot_interface.hardware.backend import HardwareTask, JointReading
 
 
 class BlockPickingTask(HardwareTask):

@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from myoe_agent.hardware.backend import JointReading, RobotBackend
 from myoe_px100_driver import xl430
 from myoe_px100_driver.dynamixel_bus import CAUSES, DynamixelBus, DynamixelError
+from myoe_robot_interface.hardware.backend import JointReading, RobotBackend
 
 GRIPPER_MODES = ("pwm", "position")
 RAD_S_PER_PWM = xl430.NO_LOAD_SPEED / xl430.PWM_MAX  # an unloaded XL430's speed per PWM unit

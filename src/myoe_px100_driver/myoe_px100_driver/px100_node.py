@@ -1,5 +1,6 @@
 """px100_driver: the Trossen PincherX-100 behind the robot interface (see
-`myoe_agent.hardware.hardware_node` for the shared topics and services), for block picking.
+`myoe_robot_interface.hardware.hardware_node` for the shared topics and services), for block
+picking.
 
 Beyond the shared interface:
   sub  task_success (std_msgs/Bool)           success of this episode, from a person
@@ -20,13 +21,13 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from std_msgs.msg import Bool
 
-from myoe_agent.hardware.backend import SerialFault
-from myoe_agent.hardware.hardware_node import HardwareNode
-from myoe_agent.nodes import params, qos
-from myoe_agent.nodes.spin import spin
 from myoe_px100_driver.emulator import DynamixelBusEmulator
 from myoe_px100_driver.pick_task import BlockPickingTask
 from myoe_px100_driver.px100_arm import Px100Arm
+from myoe_robot_interface import params, qos
+from myoe_robot_interface.hardware.backend import SerialFault
+from myoe_robot_interface.hardware.hardware_node import HardwareNode
+from myoe_robot_interface.spin import spin
 
 EMULATED_LATENCY_MS = 50.0  # the reply window's latency term on the emulated bus, at least
 

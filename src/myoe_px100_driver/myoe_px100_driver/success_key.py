@@ -19,7 +19,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import Bool
 
-from myoe_agent.nodes import qos
+from myoe_robot_interface import qos
 
 SUCCESS_KEYS, FAILURE_KEYS, QUIT_KEYS = ("s", " ", "\r", "\n"), ("f",), ("q", "\x03", "\x04")
 

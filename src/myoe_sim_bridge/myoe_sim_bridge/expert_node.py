@@ -21,9 +21,8 @@ from myoe_msgs.srv import Reset
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from myoe_agent import conversions
-from myoe_agent.core.spec import RobotSpec
-from myoe_agent.nodes import params, qos
+from myoe_robot_interface import conversions, params, qos
+from myoe_robot_interface.spec import RobotSpec
 from myoe_sim_bridge.experts.registry import make_expert
 
 

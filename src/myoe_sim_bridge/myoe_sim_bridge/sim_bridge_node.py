@@ -30,9 +30,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, JointState
 
-from myoe_agent import conversions
-from myoe_agent.nodes import params, qos
-from myoe_agent.nodes.spin import spin
+from myoe_robot_interface import conversions, params, qos
+from myoe_robot_interface.spin import spin
 from myoe_sim_bridge.envs.registry import ROBOT_OPTIONS, make_env
 
 

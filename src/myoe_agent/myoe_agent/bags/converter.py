@@ -34,7 +34,7 @@ from myoe_agent.bags.output import check_target, episode_name, write_output
 from myoe_agent.bags.reader import BagReader
 from myoe_agent.bags.typestore import ACTION, OBSERVATION
 from myoe_agent.core.episode import Episode
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 # Fields that shape an episode: a bag that differs from the task's spec here cannot be used.
 SHAPE_FIELDS = ("state_dim", "action_dim", "goal_dim", "camera_names", "image_height",
@@ -149,7 +149,7 @@ def collect(reader: BagReader, progress: bool = True) -> tuple[list[ObsRecord],
     """Decode the observation and action messages of a bag, in recorded order."""
     from tqdm import tqdm
 
-    from myoe_agent import conversions  # rclpy-generated types load only when converting
+    from myoe_robot_interface import conversions  # rclpy-generated types load only when converting
 
     names = _topic_names(reader)
     total = (reader.metadata or {}).get("message_count")

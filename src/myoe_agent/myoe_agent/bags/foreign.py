@@ -24,7 +24,7 @@ from myoe_agent.bags.mapping import (
     vector_names,
 )
 from myoe_agent.bags.reader import BagReader
-from myoe_agent.core.spec import IMAGE_PREFIX
+from myoe_robot_interface.spec import IMAGE_PREFIX
 
 
 @dataclasses.dataclass

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from myoe_agent.bags.errors import BagError
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 JOINT_FIELDS = ("position", "velocity", "effort")
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")

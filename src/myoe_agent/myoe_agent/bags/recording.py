@@ -17,7 +17,7 @@ from typing import Any
 
 from myoe_agent.bags import metadata as md
 from myoe_agent.bags.writer import EpisodeBagWriter
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 BOUNDARIES = ("flags", "service")
 COMPLETE_ENDS = ("is_last", "success_cut", "stop_service")

@@ -13,7 +13,7 @@ import numpy as np
 from myoe_agent.bags.recording import Recorder, RecorderOptions, bag_custom_data
 from myoe_agent.bags.typestore import ACTION, OBSERVATION
 from myoe_agent.bags.writer import EpisodeBagWriter
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 TOPICS = {"observation": "/observation", "action": "/action"}
 Stream = list[tuple[str, int, Any]]  # (role, stamp ns, message)
@@ -39,7 +39,7 @@ def episode_stream(spec: RobotSpec, episode_id: int, steps: int, *, seed: int = 
                    period_ns: int = 10_000_000, terminal: bool = False) -> Stream:
     """Observation 0, action 0, observation 1, ... observation `steps` (is_last) of one
     lockstep episode with random contents; success from step `success_from` on."""
-    from myoe_agent import conversions
+    from myoe_robot_interface import conversions
 
     rng = np.random.default_rng(seed)
     stream: Stream = []

@@ -25,7 +25,7 @@ from myoe_agent.core.laifo import LAIfOModel
 from myoe_agent.core.myoe_model import MYOEModel
 from myoe_agent.core.ppo_bc import PPOBCModel
 from myoe_agent.core.precision import resolve_autocast
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 log = logging.getLogger(__name__)
 Tensor = torch.Tensor

@@ -16,7 +16,7 @@ from myoe_agent.core.config import AgentConfig
 from myoe_agent.core.distributions import BoundedNormal, Gaussian, normal
 from myoe_agent.core.encoder import ObservationEncoder
 from myoe_agent.core.networks import MLP
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 Tensor = torch.Tensor
 

@@ -13,7 +13,7 @@ from torch import nn
 from myoe_agent.core.config import EncoderConfig, HeadsConfig, QueryConfig
 from myoe_agent.core.distributions import symlog
 from myoe_agent.core.networks import MLP, ConvDecoder, ConvEncoder
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 Tensor = torch.Tensor
 

@@ -25,7 +25,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from myoe_agent.core.spec import IMAGE_PREFIX, RobotSpec
+from myoe_robot_interface.spec import IMAGE_PREFIX, RobotSpec
 
 Episode = dict[str, np.ndarray]
 

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from myoe_agent.core.episode import FLAG_KEYS, EpisodeError, column_dtype, column_shapes
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 
 class EpisodeBuffer:

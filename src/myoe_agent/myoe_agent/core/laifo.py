@@ -32,7 +32,7 @@ from myoe_agent.core.config import AgentConfig
 from myoe_agent.core.distributions import symlog, uniform
 from myoe_agent.core.networks import MLP
 from myoe_agent.core.ppo_bc import PPOBCModel, masked_mean
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 Tensor = torch.Tensor
 

@@ -14,8 +14,8 @@ from myoe_agent.core.actor_critic import ActorCritic
 from myoe_agent.core.config import AgentConfig
 from myoe_agent.core.imagination import imagine
 from myoe_agent.core.qmop_ssm import State
-from myoe_agent.core.spec import RobotSpec
 from myoe_agent.core.world_model import WorldModel
+from myoe_robot_interface.spec import RobotSpec
 
 Tensor = torch.Tensor
 

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from myoe_agent.core.env_api import Obs
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.env_api import Obs
+from myoe_robot_interface.spec import RobotSpec
 
 TASKS = ("reach",)
 REWARDS = ("sparse", "success", "dense")

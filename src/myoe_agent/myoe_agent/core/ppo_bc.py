@@ -58,7 +58,7 @@ from myoe_agent.core.distributions import BoundedNormal
 from myoe_agent.core.encoder import ObservationEncoder
 from myoe_agent.core.networks import MLP
 from myoe_agent.core.returns import gae
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 Tensor = torch.Tensor
 

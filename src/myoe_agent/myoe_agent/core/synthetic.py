@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from myoe_agent.core.episode import Episode
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 
 def random_batch(spec: RobotSpec, batch: int, length: int, seed: int = 0,

@@ -19,10 +19,10 @@ import numpy as np
 
 from myoe_agent.core.agent import Agent
 from myoe_agent.core.demo_mix import demo_rows, mix_demos
-from myoe_agent.core.env_api import Expert, SimEnv
 from myoe_agent.core.episode import Episode, column_dtype
 from myoe_agent.core.labels import is_positive, label_episode
-from myoe_agent.core.spec import IMAGE_PREFIX
+from myoe_robot_interface.env_api import Expert, SimEnv
+from myoe_robot_interface.spec import IMAGE_PREFIX
 
 
 class SequenceReplay:

@@ -18,7 +18,7 @@ from myoe_agent.core.encoder import ObservationDecoder, ObservationEncoder, Quer
 from myoe_agent.core.networks import MLP
 from myoe_agent.core.qmop_ssm import QMoPSSM, State
 from myoe_agent.core.scalar_heads import reward_head
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 Tensor = torch.Tensor
 

@@ -34,14 +34,15 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
-from myoe_agent import conversions
+from myoe_agent import tensor_conversions
 from myoe_agent.core import weights_codec
 from myoe_agent.core.episode import EpisodeError
 from myoe_agent.core.episode_buffer import EpisodeBuffer
-from myoe_agent.core.spec import RobotSpec
-from myoe_agent.nodes import params, qos
+from myoe_agent.nodes import agent_setup
 from myoe_agent.nodes.ratio_hold import RatioHold, check_setting, holds_for_learner
-from myoe_agent.nodes.spin import spin
+from myoe_robot_interface import conversions, params, qos
+from myoe_robot_interface.spec import RobotSpec
+from myoe_robot_interface.spin import spin
 
 MODES = ("train", "eval")
 STOP_WAIT_S = 10.0  # after max_episodes: how long the last inserts may take to be answered
@@ -85,7 +86,7 @@ class ActorNode(Node):
         if self.reset_retries < 0 or self.reset_retry_delay_s < 0:
             raise ValueError("reset_retries and reset_retry_delay_s must not be negative")
 
-        self.agent_params = params.declare_agent_params(self)
+        self.agent_params = agent_setup.declare_agent_params(self)
         self.replay_service, self.weights_topic = replay_srv, weights_topic
         self.finished = Future()  # done after max_episodes, or after a reset that failed
         self.failure = ""  # why the run ended early ('' : it did not)
@@ -113,7 +114,7 @@ class ActorNode(Node):
     def setup(self, spec: RobotSpec) -> None:
         """Build the agent for the robot's spec, then open the interfaces and start."""
         self.spec = spec
-        self.agent = params.make_agent(self.agent_params, spec)
+        self.agent = agent_setup.make_agent(self.agent_params, spec)
         self.buffer = EpisodeBuffer(spec, self.chunk_length)
         self.state = None
         self.pub_action = self.create_publisher(Action, "action", qos.STEPS)
@@ -260,7 +261,7 @@ class ActorNode(Node):
             columns, index, final = self.buffer.take_chunk()
             if mode == "eval" and not self.store_eval:
                 continue
-            chunk = conversions.episode_to_chunk(
+            chunk = tensor_conversions.episode_to_chunk(
                 columns, source=self._name, episode_id=self.episode_id, chunk_index=index,
                 is_final=final, mode=mode, stamp=self.get_clock().now().to_msg())
             self._inserts_in_flight += 1

@@ -28,16 +28,17 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
-from myoe_agent import conversions
+from myoe_agent import tensor_conversions
 from myoe_agent.core import weights_codec
 from myoe_agent.core.checkpoint_dir import CheckpointDir
 from myoe_agent.core.demo_mix import demo_rows
 from myoe_agent.core.metrics_log import MetricsLog, RateMeter, format_duration
 from myoe_agent.core.prefetch import Prefetcher
-from myoe_agent.core.spec import RobotSpec
 from myoe_agent.core.update_batches import NoDemos, ReplayBatches
-from myoe_agent.nodes import params, qos
-from myoe_agent.nodes.spin import spin
+from myoe_agent.nodes import agent_setup
+from myoe_robot_interface import params, qos
+from myoe_robot_interface.spec import RobotSpec
+from myoe_robot_interface.spin import spin
 
 
 class LearnerNode(Node):
@@ -45,7 +46,7 @@ class LearnerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("learner", **kwargs)
-        self.agent_params = params.declare_agent_params(self)
+        self.agent_params = agent_setup.declare_agent_params(self)
         self.run_dir = Path(params.declare(self, "run_dir", "runs/default", "checkpoints, "
                                            "metrics.csv and TensorBoard logs go here"))
         self.publish_every = params.declare(self, "publish_every", 20, "publish weights "
@@ -100,7 +101,7 @@ class LearnerNode(Node):
     def setup(self, spec: RobotSpec) -> None:
         """Build or resume the agent, publish its weights, start the training thread."""
         self.checkpoints = CheckpointDir(self.run_dir / "checkpoints", self.keep_checkpoints)
-        fresh = params.make_agent(self.agent_params, spec)
+        fresh = agent_setup.make_agent(self.agent_params, spec)
         latest = self.checkpoints.latest()
         if latest is None:
             self.agent = fresh
@@ -262,7 +263,7 @@ class LearnerNode(Node):
             if table != "positive":
                 cancel.wait(0.2)
             return None, answer.message if answer is not None else "no answer"
-        return conversions.tensors_to_arrays(answer.batch.tensors), ""
+        return tensor_conversions.tensors_to_arrays(answer.batch.tensors), ""
 
     def call(self, client, request, timeout: float, cancel: threading.Event):
         """A service call from the training or prefetch thread; None once `cancel` is set, the

@@ -19,7 +19,7 @@ from collections.abc import Callable
 from myoe_msgs.srv import MayInsert
 from rclpy.node import Node
 
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 SETTINGS = ("auto", "true", "false")
 POLL_S = 0.1  # at most one may_insert request per this period

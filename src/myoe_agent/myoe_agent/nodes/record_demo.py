@@ -26,11 +26,11 @@ from rosbags.interfaces import Qos, QosTime
 from sensor_msgs.msg import Image, JointState
 from std_srvs.srv import Trigger
 
-from myoe_agent import conversions
 from myoe_agent.bags.recording import Recorder, RecorderOptions, bag_custom_data
 from myoe_agent.bags.typestore import ACTION, IMAGE, JOINT_STATE, OBSERVATION
 from myoe_agent.bags.writer import EpisodeBagWriter
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface import conversions
+from myoe_robot_interface.spec import RobotSpec
 
 # Deep reader queues: a recorder that falls behind for a moment must not lose messages (DDS
 # drops the oldest unread sample of a full KEEP_LAST queue; 1000 observations are ~12 MB).

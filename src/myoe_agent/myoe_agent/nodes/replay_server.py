@@ -28,12 +28,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 
-from myoe_agent import conversions
+from myoe_agent import tensor_conversions
 from myoe_agent.core.labels import LabelConfig
 from myoe_agent.core.replay import Chunk, ReplayConfig, ReplayError, ReplayService
-from myoe_agent.core.spec import RobotSpec
-from myoe_agent.nodes import params
-from myoe_agent.nodes.spin import spin
+from myoe_robot_interface import params
+from myoe_robot_interface.spec import RobotSpec
+from myoe_robot_interface.spin import spin
 
 
 class ReplayServerNode(Node):
@@ -124,8 +124,8 @@ class ReplayServerNode(Node):
     def on_insert(self, request: InsertChunk.Request, response: InsertChunk.Response):
         msg = request.chunk
         try:
-            columns = conversions.chunk_to_episode(msg)
-        except conversions.ConversionError as err:
+            columns = tensor_conversions.chunk_to_episode(msg)
+        except tensor_conversions.ConversionError as err:
             result = self.service.refuse_undecodable(msg.source, msg.episode_id,
                                                      msg.chunk_index, str(err))
         else:
@@ -142,7 +142,7 @@ class ReplayServerNode(Node):
         response.ready, response.message = result.ready, result.message
         if result.ready:
             response.batch.header.stamp = self.get_clock().now().to_msg()
-            response.batch.tensors = conversions.arrays_to_tensors(result.sequences.columns)
+            response.batch.tensors = tensor_conversions.arrays_to_tensors(result.sequences.columns)
         return response
 
     def on_may_insert(self, request: MayInsert.Request, response: MayInsert.Response):

@@ -27,7 +27,7 @@ from myoe_agent.bags.errors import BagError
 from myoe_agent.bags.foreign import read_mapped
 from myoe_agent.bags.mapping import load_mapping
 from myoe_agent.bags.output import SPEC_FILE, check_target, write_output
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 EXIT_ERROR, EXIT_TRUNCATED = 1, 3
 

@@ -200,8 +200,8 @@ def pixel_row(size: int, args: argparse.Namespace) -> tuple[float, float, float]
 
     from myoe_agent.core.agent import Agent
     from myoe_agent.core.config import load_config
-    from myoe_agent.core.spec import RobotSpec
     from myoe_agent.core.synthetic import random_batch
+    from myoe_robot_interface.spec import RobotSpec
 
     spec = RobotSpec(robot="bench", task="bench", state_dim=39, action_dim=4,
                      action_low=(-1.0,) * 4, action_high=(1.0,) * 4, camera_names=("front",),
@@ -312,7 +312,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", nargs="+", choices=sorted(SECTIONS), help="some sections")
     args = parser.parse_args(argv)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    from myoe_agent.ros_domain import claim_domain_id
+    from myoe_robot_interface.ros_domain import claim_domain_id
 
     claim_domain_id()  # no other graph's /a0/actor answers our stats calls; children inherit it
     report = Report(Path(args.out) if args.out else None)

@@ -25,7 +25,7 @@ PAPER_PARAMS = 12_000_000
 
 
 def bench_spec(preset: str):
-    from myoe_agent.core.spec import RobotSpec
+    from myoe_robot_interface.spec import RobotSpec
     cams = ("corner",) if preset in PIXEL_PRESETS else ()
     return RobotSpec(robot="bench", task="bench", state_dim=39, action_dim=4,
                      action_low=(-1.0,) * 4, action_high=(1.0,) * 4, camera_names=cams,

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from myoe_agent.core.env_api import observation_row
-from myoe_agent.ros_domain import claim_domain_id
+from myoe_robot_interface.env_api import observation_row
+from myoe_robot_interface.ros_domain import claim_domain_id
 
 
 def inprocess_steps_per_s(robot: str, task: str, preset: str, steps: int,
@@ -147,10 +147,10 @@ def act_latency_ms(preset: str, cameras: tuple[str, ...], calls: int) -> tuple[f
     """p50/p99 of one observation -> action: message decode plus agent.act (B=1)."""
     from builtin_interfaces.msg import Time
 
-    from myoe_agent import conversions
     from myoe_agent.core.agent import Agent
     from myoe_agent.core.config import load_config
-    from myoe_agent.core.spec import RobotSpec
+    from myoe_robot_interface import conversions
+    from myoe_robot_interface.spec import RobotSpec
 
     spec = RobotSpec(robot="bench", task="bench", state_dim=39, action_dim=4,
                      action_low=(-1.0,) * 4, action_high=(1.0,) * 4, camera_names=cameras)

@@ -33,9 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from myoe_agent.core.replay import ReplayConfig, ReplayService
-from myoe_agent.core.spec import RobotSpec
 from myoe_agent.tools.bench_agent import bench_spec
 from myoe_agent.tools.bench_replay import chunks_of, synthetic_episode
+from myoe_robot_interface.spec import RobotSpec
 
 OVERRIDES = {"runtime.pretrain_updates": 0}  # online updates, as the learner runs most of a run
 WARMUP_UPDATES = 3
@@ -232,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", help="also write the figures to this file")
     args = parser.parse_args(argv)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    from myoe_agent.ros_domain import claim_domain_id
+    from myoe_robot_interface.ros_domain import claim_domain_id
 
     claim_domain_id()  # no other graph's learner answers our stats calls
     lines: list[str] = []

@@ -25,7 +25,7 @@ from myoe_agent.core.replay.columns import row_bytes
 from myoe_agent.core.replay.sampler import sample_sequences
 from myoe_agent.core.replay.server import ReplayConfig, ReplayService, replay_layout
 from myoe_agent.core.replay.table import Table
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 
 def bench_spec(state_dim: int = 39, action_dim: int = 4, cameras: int = 1,
@@ -161,7 +161,7 @@ def bench_ros(spec: RobotSpec, steps: int, length: int, batch: int, seq: int,
     from myoe_msgs.srv import InsertChunk, Sample
     from rclpy.executors import SingleThreadedExecutor
 
-    from myoe_agent import conversions
+    from myoe_agent import tensor_conversions
 
     episode = synthetic_episode(spec, length, np.random.default_rng(3), success_at=length // 2)
     count = max(1, steps // length)
@@ -182,7 +182,7 @@ def bench_ros(spec: RobotSpec, steps: int, length: int, batch: int, seq: int,
         sample = client.create_client(Sample, "replay/sample")
         start = time.perf_counter()
         for i in range(count):
-            msg = conversions.episode_to_chunk(episode, source="bench", episode_id=i,
+            msg = tensor_conversions.episode_to_chunk(episode, source="bench", episode_id=i,
                                                chunk_index=0, is_final=True)
             assert call(insert, InsertChunk.Request(chunk=msg)).accepted
         took = time.perf_counter() - start
@@ -194,7 +194,7 @@ def bench_ros(spec: RobotSpec, steps: int, length: int, batch: int, seq: int,
         for _ in range(samples):
             answer = call(sample, request)
             assert answer.ready
-            conversions.tensors_to_arrays(answer.batch.tensors)
+            tensor_conversions.tensors_to_arrays(answer.batch.tensors)
         took = time.perf_counter() - start
         print(f"sample {batch}x{seq} over DDS (decoded): {_rate(samples, took):,.1f} "
               f"batches/s = {_rate(samples * batch * seq, took):,.0f} steps/s")

@@ -34,10 +34,10 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from myoe_agent.core.metrics_log import format_duration
-from myoe_agent.nodes import qos
-from myoe_agent.ros_domain import claim_domain_id
 from myoe_agent.tools import episode_log, launch
 from myoe_agent.tools.expert_demos import prepare_demos
+from myoe_robot_interface import qos
+from myoe_robot_interface.ros_domain import claim_domain_id
 
 VERSIONED = ("torch", "numpy", "mujoco", "metaworld", "robosuite", "gymnasium-robotics",
              "ros-jazzy-rclpy", "safetensors", "rosbags")

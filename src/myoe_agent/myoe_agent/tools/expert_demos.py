@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from myoe_agent.core import episode_io, labels
-from myoe_agent.core.env_api import observation_row
 from myoe_agent.core.episode_buffer import EpisodeBuffer
+from myoe_robot_interface.env_api import observation_row
 
 REPO_BAGS = "bags"
 

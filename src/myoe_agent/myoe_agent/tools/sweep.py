@@ -43,10 +43,10 @@ from typing import Any
 import yaml
 
 from myoe_agent.core.metrics_log import format_duration
-from myoe_agent.ros_domain import claim_domain_id
 from myoe_agent.tools import launch
 from myoe_agent.tools.child_process import die_with_parent
 from myoe_agent.tools.evaluate import Protocol
+from myoe_robot_interface.ros_domain import claim_domain_id
 
 PER_CELL = ("task", "agent", "seed", "demo_noise", "run_dir")  # set by the grid, not protocol
 DEFAULT_PROTOCOL = {"env_steps": 15_000, "minutes": 5.0, "last_n": 20}  # CPU-sized

@@ -2,7 +2,7 @@
 
 A subclass wraps one simulator and implements the hooks (`_sim_reset`, `_sim_step`, `_state`,
 `_render_scene`, `_joint_state`); this class turns them into the `SimEnv` contract of
-`myoe_agent.core.env_api`: step counting and truncation, the sparse reward, images from the
+`myoe_robot_interface.env_api`: step counting and truncation, the sparse reward, images from the
 cheap renderer, and the RobotSpec.
 """
 
@@ -14,8 +14,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from myoe_agent.core.env_api import Obs
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.env_api import Obs
+from myoe_robot_interface.spec import RobotSpec
 from myoe_sim_bridge.envs.options import EnvOptions
 from myoe_sim_bridge.envs.rendering import CameraRenderer, FreeCamera, model_camera_names
 

@@ -13,7 +13,7 @@ import dataclasses
 from collections.abc import Callable
 from typing import Any
 
-from myoe_agent.core.env_api import SimEnv
+from myoe_robot_interface.env_api import SimEnv
 from myoe_sim_bridge.envs.options import EnvOptions
 
 ROBOTS = ("metaworld", "robosuite", "kitchen", "pointmass")

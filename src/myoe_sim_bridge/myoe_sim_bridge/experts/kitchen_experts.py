@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from myoe_agent.core.env_api import Obs, SimEnv
+from myoe_robot_interface.env_api import Obs, SimEnv
 from myoe_sim_bridge.experts.franka_kinematics import FORWARD, FORWARD_ROLLED, FrankaKinematics
 
 OPEN, CLOSE = 1.0, -1.0

@@ -12,7 +12,7 @@ import warnings
 
 import numpy as np
 
-from myoe_agent.core.env_api import Obs, SimEnv
+from myoe_robot_interface.env_api import Obs, SimEnv
 
 STATE_DIM = 39
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from myoe_agent.core.env_api import Expert, Obs, SimEnv
+from myoe_robot_interface.env_api import Expert, Obs, SimEnv
 
 
 class NoisyExpert:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from myoe_agent.core.env_api import Obs, SimEnv
+from myoe_robot_interface.env_api import Obs, SimEnv
 from myoe_sim_bridge.experts.state_reader import StateReader
 
 MAX_DELTA = 0.05   # m per step at action 1 (robosuite's OSC output_max)

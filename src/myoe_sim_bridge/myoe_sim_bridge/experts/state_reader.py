@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 
 def _base_name(name: str) -> str:

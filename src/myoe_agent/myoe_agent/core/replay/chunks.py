@@ -14,7 +14,7 @@ import dataclasses
 
 from myoe_agent.core.episode import LABEL_KEYS, Episode, EpisodeError, concatenate, validate
 from myoe_agent.core.replay.errors import ChunkError
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 MODES = ("train", "eval")
 EpisodeKey = tuple[str, int]  # (source, episode_id)

@@ -15,7 +15,7 @@ from pathlib import Path
 from myoe_agent.core.episode import LABEL_KEYS, Episode, EpisodeError, validate
 from myoe_agent.core.episode_io import EpisodeFileError, load_episode
 from myoe_agent.core.replay.errors import ReplayError
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 
 def demo_files(paths: Iterable[str]) -> list[Path]:

@@ -51,7 +51,7 @@ from myoe_agent.core.replay.rate_limiter import SampleToInsertRatio
 from myoe_agent.core.replay.sampler import Sequences, sample_sequences
 from myoe_agent.core.replay.storage import ReplayStorage, pending_name
 from myoe_agent.core.replay.table import Table
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 TABLES = ("main", "positive")
 # what sample() draws from: the tables, and "expert": the positive table's pinned episodes (the

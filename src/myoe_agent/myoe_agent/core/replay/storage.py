@@ -39,7 +39,7 @@ from typing import Any
 from myoe_agent.core.episode import Episode, EpisodeError, column_shapes, validate
 from myoe_agent.core.episode_io import EpisodeFileError, load_episode, save_episode
 from myoe_agent.core.replay.errors import CorruptFileError, DirectoryError, StorageError
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 TABLE_TAGS = {"main": ("main",), "positive": ("positive",), "main-positive": ("main", "positive")}
 EPISODE_NAME = re.compile(r"^ep-(\d{12})-(main|positive|main-positive)\.safetensors$")

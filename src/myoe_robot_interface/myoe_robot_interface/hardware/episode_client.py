@@ -13,9 +13,8 @@ from myoe_msgs.msg import Action, Observation
 from myoe_msgs.srv import GetSpec, Reset
 from rclpy.node import Node
 
-from myoe_agent import conversions
-from myoe_agent.core.spec import RobotSpec
-from myoe_agent.nodes import qos
+from myoe_robot_interface import conversions, qos
+from myoe_robot_interface.spec import RobotSpec
 
 Policy = Callable[[Observation], np.ndarray | None]  # None: send no action this step
 

@@ -10,8 +10,8 @@ import time
 
 from std_srvs.srv import SetBool, Trigger
 
-from myoe_agent.hardware import messages, robot_config
-from myoe_agent.hardware.backend import SerialFault
+from myoe_robot_interface.hardware import messages, robot_config
+from myoe_robot_interface.hardware.backend import SerialFault
 
 
 class Phase(enum.Enum):

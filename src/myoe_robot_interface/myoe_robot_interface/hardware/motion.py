@@ -10,8 +10,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from myoe_agent.hardware.backend import JointReading, RobotBackend
-from myoe_agent.hardware.safety import SafetyLimiter
+from myoe_robot_interface.hardware.backend import JointReading, RobotBackend
+from myoe_robot_interface.hardware.safety import SafetyLimiter
 
 
 def move_to(backend: RobotBackend, limiter: SafetyLimiter, pose: np.ndarray, *, speed: float,

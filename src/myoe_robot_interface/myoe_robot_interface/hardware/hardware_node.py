@@ -41,14 +41,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
 from std_srvs.srv import SetBool, Trigger
 
-from myoe_agent import conversions
-from myoe_agent.hardware import messages, motion, robot_config
-from myoe_agent.hardware.backend import HardwareTask, JointReading, RobotBackend
-from myoe_agent.hardware.motion import RecoveredActions
-from myoe_agent.hardware.node_params import declare_hardware_params
-from myoe_agent.hardware.safety import ActionGate, SafetyLimiter, UnsafeActionError
-from myoe_agent.hardware.safety_services import Phase, SafetyServices
-from myoe_agent.nodes import qos
+from myoe_robot_interface import conversions, qos
+from myoe_robot_interface.hardware import messages, motion, robot_config
+from myoe_robot_interface.hardware.backend import HardwareTask, JointReading, RobotBackend
+from myoe_robot_interface.hardware.motion import RecoveredActions
+from myoe_robot_interface.hardware.node_params import declare_hardware_params
+from myoe_robot_interface.hardware.safety import ActionGate, SafetyLimiter, UnsafeActionError
+from myoe_robot_interface.hardware.safety_services import Phase, SafetyServices
 
 
 class HardwareNode(SafetyServices, Node):
@@ -391,13 +390,13 @@ class HardwareNode(SafetyServices, Node):
     def _open_camera(self):
         if not self.p["camera_device"]:
             return None
-        from myoe_agent.hardware.camera import Camera
+        from myoe_robot_interface.hardware.camera import Camera
 
         return Camera(self.p["camera_device"], self.p["image_height"], self.p["image_width"],
                       fps=self.p["camera_fps"], loop=self.p["camera_loop"])
 
     def _camera_image(self) -> np.ndarray:
-        from myoe_agent.hardware.camera import CameraError
+        from myoe_robot_interface.hardware.camera import CameraError
 
         try:
             return self.camera.latest(timeout=1.0)

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from myoe_agent.hardware.safety import JointLimits
+from myoe_robot_interface.hardware.safety import JointLimits
 
 
 @dataclasses.dataclass

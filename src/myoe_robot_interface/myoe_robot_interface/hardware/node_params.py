@@ -8,7 +8,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from myoe_agent.nodes import params
+from myoe_robot_interface import params
 
 MODES = ("control", "teach")
 SHUTDOWN_MODES = ("hold", "sleep", "torque_off")

@@ -2,7 +2,7 @@
 (sensor_msgs/Image, rgb8, upright) at a fixed rate. For a robot whose driver has no camera of
 its own; a hardware driver can also open one itself (its camera_device parameter).
 
-  ./myoe run myoe_agent camera --ros-args -p device:=/dev/video0 -p rate_hz:=10.0
+  ./myoe run myoe_robot_interface camera --ros-args -p device:=/dev/video0 -p rate_hz:=10.0
 """
 
 from __future__ import annotations
@@ -14,9 +14,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 
-from myoe_agent import conversions
-from myoe_agent.hardware.camera import Camera, CameraError
-from myoe_agent.nodes import params
+from myoe_robot_interface import conversions, params
+from myoe_robot_interface.hardware.camera import Camera, CameraError
 
 
 class CameraNode(Node):

@@ -1,8 +1,8 @@
 """The contract of an in-process simulator and of a scripted expert, without ROS.
 
 The sim bridge serves any `SimEnv` as the robot interface; benchmarks and core tests drive the
-same object directly. Observations are dicts with the keys `myoe_agent.conversions
-.make_observation` takes:
+same object directly. Observations are dicts with the keys that this package's
+`conversions.make_observation` takes:
 
   state: float32 [D] | None       images: {camera: uint8 [H, W, 3], upright}
   goal: float32 [G] | None        reward: float (0.0 on reset)
@@ -16,7 +16,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from myoe_agent.core.spec import IMAGE_PREFIX, RobotSpec
+from myoe_robot_interface.spec import IMAGE_PREFIX, RobotSpec
 
 Obs = dict[str, Any]
 

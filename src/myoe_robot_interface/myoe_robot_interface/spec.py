@@ -1,7 +1,8 @@
 """What a robot interface offers (observation and action spaces), as plain data.
 
-The ROS message myoe_msgs/RobotSpec carries the same fields; `myoe_agent.conversions` maps one to
-the other. The agent, the replay server and the converters build their shapes from this.
+The ROS message myoe_msgs/RobotSpec carries the same fields; `conversions` (of this package)
+maps one to the other. The agent, the replay server and the converters build their shapes from
+this.
 """
 
 from __future__ import annotations

@@ -10,9 +10,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from myoe_agent.core.spec import RobotSpec
-from myoe_agent.hardware.backend import HardwareTask
-from myoe_agent.hardware.safety import JointLimits
+from myoe_robot_interface.hardware.backend import HardwareTask
+from myoe_robot_interface.hardware.safety import JointLimits
+from myoe_robot_interface.spec import RobotSpec
 
 
 def default_config_path(package: str, filename: str) -> str:

@@ -1,5 +1,5 @@
 """The standard messages a hardware driver publishes beside the robot interface: joint states and
-diagnostics. (Observation/Action/Image conversions live in `myoe_agent.conversions`.)"""
+diagnostics. (Observation/Action/Image conversions live in `myoe_robot_interface.conversions`.)"""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from sensor_msgs.msg import JointState
 
-from myoe_agent.hardware.backend import JointReading
+from myoe_robot_interface.hardware.backend import JointReading
 
 LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN,
           "error": DiagnosticStatus.ERROR, "stale": DiagnosticStatus.STALE}
