@@ -11,20 +11,15 @@ pseudo-terminal mid-run.
 from __future__ import annotations
 
 import math
-import os
-import select
-import signal
 import sys
-import threading
-import time
-import tty
 
 import numpy as np
 
 from myoe_7bot_driver import sevenbot_protocol as proto
+from myoe_robot_interface.pty_emulator import PtyEmulator, serve
 
 
-class SevenBotEmulator:
+class SevenBotEmulator(PtyEmulator):
     """The controller of one 7Bot. `port` is the device to open; `angles` are degrees."""
 
     def __init__(self, angles_deg: list[float] | None = None, time_constant_s: float = 0.08,
@@ -39,15 +34,9 @@ class SevenBotEmulator:
         self.silent = False
         self.corrupt_frames = 0
         self.frames_sent = 0
-        self.lock = threading.Lock()
         self._defaults()
-        self._master, self._slave = os.openpty()
-        tty.setraw(self._slave)
-        self.port = os.ttyname(self._slave)
-        self._stop = threading.Event()
         self._next_feedback = 0.0
-        self._thread = threading.Thread(target=self._run, name="7bot emulator", daemon=True)
-        self._thread.start()
+        super().__init__("7bot emulator", period_s)
 
     def _defaults(self) -> None:
         r = self.registers
@@ -66,17 +55,6 @@ class SevenBotEmulator:
         """The next `frames` frames sent carry a wrong CRC."""
         self.corrupt_frames += frames
 
-    def hang_up(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=2.0)
-        for fd in (self._master, self._slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-
-    close = hang_up
-
     @property
     def status(self) -> int:
         return self.registers[proto.MOTOR_STATUS]
@@ -86,27 +64,11 @@ class SevenBotEmulator:
 
     # --- the controller ----------------------------------------------------------------------
 
-    def _run(self) -> None:
-        last = time.monotonic()
-        while not self._stop.is_set():
-            try:
-                ready, _, _ = select.select([self._master], [], [], self.period_s)
-                data = os.read(self._master, 4096) if ready else b""
-            except (OSError, ValueError):
-                return
-            now = time.monotonic()
-            with self.lock:
-                self._move(now - last)
-                last = now
-                out = b"".join(self._answer(f) for f in self.parser.feed(data)) if data else b""
-                out += self._feedback(now)
-            if out:
-                try:
-                    os.write(self._master, out)
-                except OSError:
-                    return
+    def respond(self, data: bytes, now: float) -> bytes:
+        out = b"".join(self._answer(f) for f in self.parser.feed(data)) if data else b""
+        return out + self._feedback(now)
 
-    def _move(self, dt: float) -> None:
+    def advance(self, dt: float) -> None:
         status = self.registers[proto.MOTOR_STATUS]
         if status == proto.STATUS_FORCELESS:
             if self.hand is not None:
@@ -163,18 +125,8 @@ class SevenBotEmulator:
 def main(argv: list[str] | None = None) -> int:
     del argv
     emulator = SevenBotEmulator()
-    signal.signal(signal.SIGTERM, signal.default_int_handler)  # stop cleanly on SIGTERM too
-    print(f"7Bot controller on {emulator.port}\n"
-          f"  ./myoe run myoe_7bot_driver sevenbot_driver --ros-args -p port:={emulator.port}",
-          flush=True)
-    try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        emulator.close()
-    return 0
+    return serve(emulator, f"7Bot controller on {emulator.port}\n  ./myoe run myoe_7bot_driver "
+                 f"sevenbot_driver --ros-args -p port:={emulator.port}")
 
 
 if __name__ == "__main__":

@@ -14,17 +14,14 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import select
-import signal
 import sys
 import threading
 import time
-import tty
 from collections.abc import Callable
 
 from myoe_px100_driver import dynamixel_protocol as dxl
 from myoe_px100_driver import xl430
+from myoe_robot_interface.pty_emulator import PtyEmulator, serve
 
 DEFAULT_IDS = (1, 2, 3, 4, 5)
 
@@ -167,7 +164,7 @@ class EmulatedServo:
         self.set(xl430.MOVING, 1, int(abs(self.velocity) > 0.01))
 
 
-class DynamixelBusEmulator:
+class DynamixelBusEmulator(PtyEmulator):
     """Servos on one pseudo-terminal, answered by a thread. `port` is the device to open."""
 
     def __init__(self, positions: dict[int, float] | None = None, time_constant_s: float = 0.05,
@@ -183,15 +180,7 @@ class DynamixelBusEmulator:
         self.corrupt_replies = 0
         self.parser = dxl.PacketParser(keep_faulty=True)
         self.packets = 0
-        self.period_s = period_s
-        self.clock = clock
-        self.lock = threading.Lock()
-        self._master, self._slave = os.openpty()
-        tty.setraw(self._slave)
-        self.port = os.ttyname(self._slave)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="dynamixel emulator", daemon=True)
-        self._thread.start()
+        super().__init__("dynamixel emulator", period_s, clock)
 
     # --- test hooks --------------------------------------------------------------------------
 
@@ -209,42 +198,14 @@ class DynamixelBusEmulator:
         """The next `replies` status packets carry a wrong checksum."""
         self.corrupt_replies += replies
 
-    def hang_up(self) -> None:
-        """Close the pseudo-terminal's master side mid-run: the driver's port fails with EIO."""
-        self._stop.set()
-        self._thread.join(timeout=2.0)
-        for fd in (self._master, self._slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-        self._master = self._slave = -1
-
-    close = hang_up
-
     # --- the bus -----------------------------------------------------------------------------
 
-    def _run(self) -> None:
-        last = self.clock()
-        while not self._stop.is_set():
-            try:
-                ready, _, _ = select.select([self._master], [], [], self.period_s)
-                data = os.read(self._master, 4096) if ready else b""
-            except (OSError, ValueError):
-                return
-            now = self.clock()
-            with self.lock:
-                if now > last:  # a simulated clock may stand still
-                    for servo in self.servos.values():
-                        servo.step(now - last)
-                    last = now
-                replies = [self._answer(p) for p in self.parser.feed(data)] if data else []
-            out = b"".join(r for r in replies if r)
-            if out:
-                try:
-                    os.write(self._master, out)
-                except OSError:
-                    return
+    def advance(self, dt: float) -> None:
+        for servo in self.servos.values():
+            servo.step(dt)
+
+    def respond(self, data: bytes, now: float) -> bytes:
+        return b"".join(self._answer(p) for p in self.parser.feed(data)) if data else b""
 
     def _status(self, servo_id: int, error: int = 0, data: bytes = b"") -> bytes:
         servo = self.servos[servo_id]
@@ -311,18 +272,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args([a for a in (sys.argv[1:] if argv is None else argv)
                               if a != "--ros-args"])
     emulator = DynamixelBusEmulator({i: 0.0 for i in args.ids}, args.time_constant)
-    signal.signal(signal.SIGTERM, signal.default_int_handler)  # stop cleanly on SIGTERM too
-    print(f"Dynamixel bus with servos {args.ids} on {emulator.port}\n"
-          f"  ./myoe run myoe_px100_driver px100_driver --ros-args -p port:={emulator.port}",
-          flush=True)
-    try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        emulator.close()
-    return 0
+    return serve(emulator, f"Dynamixel bus with servos {args.ids} on {emulator.port}\n"
+                 f"  ./myoe run myoe_px100_driver px100_driver --ros-args "
+                 f"-p port:={emulator.port}")
 
 
 if __name__ == "__main__":
