@@ -26,7 +26,7 @@ def test_published_demos_reach_the_replay_server(ros, tmp_path):
     robot.wait_for()
     streams = [synthetic.episode_stream(SPEC, e, 12, seed=e, success_from=8) for e in (0, 1)]
     robot.play(streams[0] + streams[1])
-    ros.spin_until(lambda: recorder.finished, 20, "two recorded episodes")
+    ros.spin_until(recorder.finished.done, 20, "two recorded episodes")
 
     files = convert_bags([tmp_path / "bag"], tmp_path / "demos", cameras=None, progress=False)
     assert len(files) == 2

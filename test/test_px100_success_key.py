@@ -22,4 +22,4 @@ def test_presses_are_published(ros):
     for key in "xsfq":
         node.press(key)
     ros.spin_until(lambda: len(received) == 2, 5, "two messages")
-    assert [m.data for m in received] == [True, False] and node.quit.is_set()
+    assert [m.data for m in received] == [True, False] and node.finished.done()

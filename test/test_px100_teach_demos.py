@@ -32,7 +32,7 @@ def test_teach_mode_demos_record_and_convert(ros, tmp_path):
         assert ros.call(reset, Reset.Request()).success
         driver.emulator.servos[1].hand = angle  # the person turns the waist
         ros.spin_until(lambda: driver.phase.value == "done", 5, "the demo's end")
-    ros.spin_until(lambda: recorder.finished, 10, "two recorded demos")
+    ros.spin_until(recorder.finished.done, 10, "two recorded demos")
 
     report = converter.read_episodes(tmp_path / "demos", progress=False)
     assert len(report.episodes) == 2 and report.truncated == []

@@ -67,7 +67,7 @@ def test_recorder_node_records_what_the_robot_published(ros, tmp_path):
     streams = [synthetic.episode_stream(SPEC, e, 15, seed=e, success_from=9) for e in (3, 4)]
     stale = synthetic.episode_stream(SPEC, 2, 3, seed=9)[2:]  # the tail of an earlier episode
     robot.play(stale + streams[0] + streams[1])
-    ros.spin_until(lambda: node.finished, 20, "two recorded episodes")
+    ros.spin_until(node.finished.done, 20, "two recorded episodes")
     assert node.recorder.dropped >= 1  # the stale tail was not recorded
 
     report = converter.read_episodes(tmp_path / "demo", progress=False)

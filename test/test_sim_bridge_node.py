@@ -140,7 +140,7 @@ def test_scripted_expert_drives_button_press_to_success(ros):
     start_bridge(ros, max_episode_steps=120, seed=5)
     expert = ros.add(ExpertNode(context=ros.context, parameter_overrides=overrides(
         episodes=2, robot="metaworld", task="button-press-v3")))
-    ros.spin_until(lambda: expert.finished, 60, "the expert's two episodes")
+    ros.spin_until(expert.finished.done, 60, "the expert's two episodes")
     assert not expert.error
     assert expert.results == [(True, 120), (True, 120)]
 
@@ -149,7 +149,7 @@ def test_scripted_expert_refuses_another_robot(ros):
     start_bridge(ros)
     expert = ros.add(ExpertNode(context=ros.context, parameter_overrides=overrides(
         robot="kitchen")))
-    ros.spin_until(lambda: expert.finished, 20, "the expert to give up")
+    ros.spin_until(expert.finished.done, 20, "the expert to give up")
     assert "expected robot 'kitchen'" in expert.error and not expert.results
 
 
@@ -161,7 +161,7 @@ def test_scripted_expert_ignores_an_episode_it_did_not_start(ros):
     client.act([0, 0, 0, 0], first.episode_id, 0)
     client.wait_for(2)  # someone else's episode is under way ...
     expert = ros.add(ExpertNode(context=ros.context, parameter_overrides=overrides(episodes=1)))
-    ros.spin_until(lambda: expert.finished, 60, "the expert's episode")
+    ros.spin_until(expert.finished.done, 60, "the expert's episode")
     # ... its reset ends that episode (is_last republished), which the expert does not count
     assert len(expert.results) == 1 and expert.results[0] == (True, 100)
     assert bridge.counts["episodes"] == 2

@@ -36,5 +36,5 @@ def test_pointmass_expert_over_dds(ros):
         Parameter("robot", value="pointmass"), Parameter("task", value="reach")]))
     expert = ros.add(ExpertNode(context=ros.context, parameter_overrides=[
         Parameter("episodes", value=3), Parameter("noise_std", value=0.1)]))
-    ros.spin_until(lambda: expert.finished, 30, "three point mass episodes")
+    ros.spin_until(expert.finished.done, 30, "three point mass episodes")
     assert not expert.error and [ok for ok, _ in expert.results] == [True] * 3

@@ -11,18 +11,15 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.parameter import Parameter
 
 from myoe_7bot_driver.emulator import SevenBotEmulator
 from myoe_7bot_driver.reach_task import ReachTask
 from myoe_7bot_driver.sevenbot_arm import SevenBotArm, degrees_per_tick
 from myoe_robot_interface import params
-from myoe_robot_interface.hardware.backend import SerialFault
+from myoe_robot_interface.hardware.driver_node import run_driver
 from myoe_robot_interface.hardware.hardware_node import HardwareNode
-from myoe_robot_interface.spin import spin
 
 
 class SevenBotNode(HardwareNode):
@@ -86,23 +83,7 @@ class SevenBotNode(HardwareNode):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node, status = None, 0
-    try:
-        node = SevenBotNode()
-        executor = MultiThreadedExecutor(num_threads=3)
-        executor.add_node(node)
-        spin(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (SerialFault, ValueError) as err:  # the start-up checks: missing servos, bad parameters
-        print(f"sevenbot_driver: {err}", file=sys.stderr, flush=True)
-        status = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_driver(SevenBotNode, name="sevenbot_driver", args=args)
 
 
 if __name__ == "__main__":

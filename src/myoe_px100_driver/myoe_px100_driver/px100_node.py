@@ -15,10 +15,8 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
 from myoe_msgs.srv import RebootServo
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from std_msgs.msg import Bool
 
 from myoe_px100_driver.emulator import DynamixelBusEmulator
@@ -26,8 +24,8 @@ from myoe_px100_driver.pick_task import BlockPickingTask
 from myoe_px100_driver.px100_arm import Px100Arm
 from myoe_robot_interface import params, qos
 from myoe_robot_interface.hardware.backend import SerialFault
+from myoe_robot_interface.hardware.driver_node import run_driver
 from myoe_robot_interface.hardware.hardware_node import HardwareNode
-from myoe_robot_interface.spin import spin
 
 EMULATED_LATENCY_MS = 50.0  # the reply window's latency term on the emulated bus, at least
 
@@ -99,23 +97,7 @@ class Px100Node(HardwareNode):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node, status = None, 0
-    try:
-        node = Px100Node()
-        executor = MultiThreadedExecutor(num_threads=3)
-        executor.add_node(node)
-        spin(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (SerialFault, ValueError) as err:  # the start-up checks: missing servos, bad parameters
-        print(f"px100_driver: {err}", file=sys.stderr, flush=True)
-        status = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_driver(Px100Node, name="px100_driver", args=args)
 
 
 if __name__ == "__main__":

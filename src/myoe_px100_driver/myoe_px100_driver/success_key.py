@@ -14,12 +14,12 @@ import termios
 import threading
 import tty
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.task import Future
 from std_msgs.msg import Bool
 
 from myoe_robot_interface import qos
+from myoe_robot_interface.run_node import run_node
 
 SUCCESS_KEYS, FAILURE_KEYS, QUIT_KEYS = ("s", " ", "\r", "\n"), ("f",), ("q", "\x03", "\x04")
 
@@ -41,16 +41,20 @@ class SuccessKeyNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("success_key", **kwargs)
         self.pub_success = self.create_publisher(Bool, "task_success", qos.STEPS)
-        self.quit = threading.Event()
+        self.finished = Future()  # done on a quit key, or at the end of piped input
 
     def press(self, key: str) -> bool | str | None:
         signal = key_to_signal(key)
         if signal == "quit":
-            self.quit.set()
+            self.stop()
         elif signal is not None:
             self.pub_success.publish(Bool(data=signal))
             self.get_logger().info("success" if signal else "not a success")
         return signal
+
+    def stop(self) -> None:
+        if not self.finished.done():
+            self.finished.set_result(True)
 
 
 def _read_keys(node: SuccessKeyNode) -> None:
@@ -59,35 +63,29 @@ def _read_keys(node: SuccessKeyNode) -> None:
     if not stream.isatty():
         for line in stream:
             node.press(line.strip()[:1] or "\n")
-            if node.quit.is_set():
+            if node.finished.done():
                 return
-        node.quit.set()
+        node.stop()
         return
     saved = termios.tcgetattr(stream)
     try:
         tty.setcbreak(stream)
-        while not node.quit.is_set():
+        while not node.finished.done():
             node.press(stream.read(1))
     finally:
         termios.tcsetattr(stream, termios.TCSADRAIN, saved)
 
 
-def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SuccessKeyNode()
-        print("success_key: s/space/enter = success, f = not a success, q = quit", flush=True)
-        threading.Thread(target=_read_keys, args=(node,), daemon=True).start()
-        while rclpy.ok() and not node.quit.is_set():
-            rclpy.spin_once(node, timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+def _start() -> SuccessKeyNode:
+    node = SuccessKeyNode()
+    print("success_key: s/space/enter = success, f = not a success, q = quit", flush=True)
+    threading.Thread(target=_read_keys, args=(node,), daemon=True).start()
+    return node
+
+
+def main(args=None) -> int:
+    return run_node(_start, name="success_key", until=lambda node: node.finished, args=args)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -15,19 +15,20 @@ from __future__ import annotations
 import sys
 import types
 
-import rclpy
 from myoe_msgs.msg import Action, Observation
 from myoe_msgs.srv import Reset
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.task import Future
 
 from myoe_robot_interface import conversions, params, qos
+from myoe_robot_interface.run_node import run_node
 from myoe_robot_interface.spec import RobotSpec
 from myoe_sim_bridge.experts.registry import make_expert
 
 
 class ExpertNode(Node):
-    """Drives one robot with a scripted expert; `finished` turns true after the last episode."""
+    """Drives one robot with a scripted expert; `finished` is done after the last episode, or
+    when it gives up (`error` says why)."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__("scripted_expert", **kwargs)
@@ -41,7 +42,7 @@ class ExpertNode(Node):
         self.task = params.declare(self, "task", "", "expected task ('': the robot's own)")
         if self.episodes < 1:
             raise ValueError(f"episodes must be >= 1, got {self.episodes}")
-        self.finished = False
+        self.finished = Future()
         self.results: list[tuple[bool, int]] = []  # (succeeded, steps) per finished episode
         self.expert = None
         self._view = None
@@ -81,7 +82,7 @@ class ExpertNode(Node):
         self.on_observation(answer.observation)  # in case the published one was missed
 
     def on_observation(self, msg: Observation) -> None:
-        if self.expert is None or self.finished or msg.episode_id in self._ended:
+        if self.expert is None or self.finished.done() or msg.episode_id in self._ended:
             return
         if msg.episode_id != self._episode:
             if not msg.is_first:
@@ -113,35 +114,23 @@ class ExpertNode(Node):
                                f"{'success' if self._succeeded else 'failure'} after {steps} "
                                f"steps; success rate so far {rate:.2f}")
         if done >= self.episodes:
-            self.finished = True
+            self._finish()
         else:
             self.request_reset(-1)
 
     def _fail(self, message: str) -> None:
         self.get_logger().error(message)
         self.error = message
-        self.finished = True
+        self._finish()
+
+    def _finish(self) -> None:
+        if not self.finished.done():
+            self.finished.set_result(not self.error)
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ExpertNode()
-        while rclpy.ok() and not node.finished:
-            rclpy.spin_once(node, timeout_sec=0.1)
-        if node.error:
-            return 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as err:
-        print(f"scripted_expert: {err}", file=sys.stderr)
-        return 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(ExpertNode, name="scripted_expert", until=lambda node: node.finished,
+                    failure=lambda node: node.error, errors=(ValueError,), args=args)
 
 
 if __name__ == "__main__":

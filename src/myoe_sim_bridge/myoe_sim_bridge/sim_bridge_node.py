@@ -21,17 +21,15 @@ import collections
 import sys
 import time
 
-import rclpy
 from myoe_msgs.msg import Action, Observation
 from myoe_msgs.srv import GetSpec, Reset, Stats
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, JointState
 
 from myoe_robot_interface import conversions, params, qos
-from myoe_robot_interface.spin import spin
+from myoe_robot_interface.run_node import run_node
 from myoe_sim_bridge.envs.registry import ROBOT_OPTIONS, make_env
 
 
@@ -185,23 +183,8 @@ class SimBridgeNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimBridgeNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        spin(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as err:  # bad parameters: unknown robot, task, camera, option
-        print(f"sim_bridge: {err}", file=sys.stderr)
-        return 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    # a ValueError: bad parameters (unknown robot, task, camera, option)
+    return run_node(SimBridgeNode, name="sim_bridge", errors=(ValueError,), args=args)
 
 
 if __name__ == "__main__":

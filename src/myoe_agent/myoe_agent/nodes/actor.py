@@ -25,12 +25,11 @@ import threading
 import time
 
 import numpy as np
-import rclpy
 from myoe_msgs.msg import Action, EpisodeResult, Observation, PolicyWeights
 from myoe_msgs.srv import InsertChunk, Reset, SetMode, Stats
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
@@ -41,8 +40,8 @@ from myoe_agent.core.episode_buffer import EpisodeBuffer
 from myoe_agent.nodes import agent_setup
 from myoe_agent.nodes.ratio_hold import RatioHold, check_setting, holds_for_learner
 from myoe_robot_interface import conversions, params, qos
+from myoe_robot_interface.run_node import run_node
 from myoe_robot_interface.spec import RobotSpec
-from myoe_robot_interface.spin import spin
 
 MODES = ("train", "eval")
 STOP_WAIT_S = 10.0  # after max_episodes: how long the last inserts may take to be answered
@@ -371,26 +370,12 @@ class ActorNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node, status = None, 0
-    try:
-        node = ActorNode()
-        # single-threaded on purpose: rclpy's MultiThreadedExecutor re-submits a pending task
-        # (every service answer is one) until a worker picks it up, and on 2 busy cores that
-        # spin took the actor from ~200 to ~10 steps/s; weights decode in a thread of their own
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        spin(executor, node.finished)
-        if node.failure:
-            print(f"actor: {node.failure}", file=sys.stderr, flush=True)
-            status = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    # single-threaded on purpose: rclpy's MultiThreadedExecutor re-submits a pending task
+    # (every service answer is one) until a worker picks it up, and on 2 busy cores that
+    # spin took the actor from ~200 to ~10 steps/s; weights decode in a thread of their own
+    return run_node(ActorNode, name="actor", executor=SingleThreadedExecutor,
+                    until=lambda node: node.finished, failure=lambda node: node.failure,
+                    args=args)
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ the next `prefetch_depth` updates are sampled in another thread while one update
 from __future__ import annotations
 
 import json
+import sys
 import threading
 import time
 from pathlib import Path
@@ -24,7 +25,7 @@ import rclpy
 from myoe_msgs.msg import PolicyWeights
 from myoe_msgs.srv import Sample, Stats
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
@@ -37,8 +38,8 @@ from myoe_agent.core.prefetch import Prefetcher
 from myoe_agent.core.update_batches import NoDemos, ReplayBatches
 from myoe_agent.nodes import agent_setup
 from myoe_robot_interface import params, qos
+from myoe_robot_interface.run_node import run_node
 from myoe_robot_interface.spec import RobotSpec
-from myoe_robot_interface.spin import spin
 
 
 class LearnerNode(Node):
@@ -335,25 +336,14 @@ class LearnerNode(Node):
         return response
 
 
-def main(args=None) -> None:
-    rclpy.init(args=args)
-    node, code = None, 0
-    try:
-        node = LearnerNode()
-        # training has a thread of its own; one executor thread serves ROS (rclpy's
-        # MultiThreadedExecutor busy-spins on pending tasks and took the GIL from training)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        spin(executor, node.finished)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()  # stops training and checkpoints first
-            code = 1 if node.failed else 0  # after the training thread has ended
-        rclpy.try_shutdown()
-    raise SystemExit(code)
+def main(args=None) -> int:
+    # training has a thread of its own; one executor thread serves ROS (rclpy's
+    # MultiThreadedExecutor busy-spins on pending tasks and took the GIL from training).
+    # destroy_node stops training and checkpoints before the failure is read.
+    return run_node(LearnerNode, name="learner", executor=SingleThreadedExecutor,
+                    until=lambda node: node.finished, failure=lambda node: node.failed,
+                    args=args)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -12,16 +12,16 @@ Interfaces (relative names follow the node's namespace, as the robot's do):
 from __future__ import annotations
 
 import datetime
+import sys
 from pathlib import Path
 
-import rclpy
 from myoe_msgs.msg import Action, Observation
 from myoe_msgs.srv import GetSpec
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
+from rclpy.task import Future
 from rosbags.interfaces import Qos, QosTime
 from sensor_msgs.msg import Image, JointState
 from std_srvs.srv import Trigger
@@ -30,6 +30,7 @@ from myoe_agent.bags.recording import Recorder, RecorderOptions, bag_custom_data
 from myoe_agent.bags.typestore import ACTION, IMAGE, JOINT_STATE, OBSERVATION
 from myoe_agent.bags.writer import EpisodeBagWriter
 from myoe_robot_interface import conversions
+from myoe_robot_interface.run_node import run_node
 from myoe_robot_interface.spec import RobotSpec
 
 # Deep reader queues: a recorder that falls behind for a moment must not lose messages (DDS
@@ -82,7 +83,7 @@ class RecordDemoNode(Node):
             raise ValueError(f"output {self.output!r} exists and is not empty; choose a new "
                              f"bag folder")
         self.recorder: Recorder | None = None
-        self.finished = False
+        self.finished = Future()  # done once the bag is closed
         self._logged = 0  # episode summaries logged so far
         self.cli_spec = self.create_client(GetSpec, "get_spec")
         self._spec_future = None
@@ -167,7 +168,7 @@ class RecordDemoNode(Node):
         return response
 
     def _tick(self) -> None:
-        if self.recorder is None or self.finished:
+        if self.recorder is None or self.finished.done():
             return
         self.recorder.tick(self._now())
         for summary in self.recorder.finished[self._logged:]:
@@ -182,37 +183,28 @@ class RecordDemoNode(Node):
             self.close()
 
     def _progress(self) -> None:
-        if self.recorder is not None and not self.finished:
+        if self.recorder is not None and not self.finished.done():
             self.get_logger().info(self.recorder.progress())
 
     def close(self) -> None:
         """Finish the bag (an episode in progress is kept, marked incomplete)."""
-        if self.recorder is not None and not self.finished:
+        if self.recorder is not None and not self.finished.done():
             self.recorder.close()
             self.get_logger().info(f"bag closed: {self.recorder.writer.path} "
                                    f"({self.recorder.progress()})")
-        self.finished = True
+        if not self.finished.done():
+            self.finished.set_result(True)
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
 
 
-def main(args=None) -> None:
-    rclpy.init(args=args)
-    node, code = None, 0
-    try:
-        node = RecordDemoNode()
-        while rclpy.ok() and not node.finished:
-            rclpy.spin_once(node, timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as err:  # bad parameters, or a bag that cannot be written
-        rclpy.logging.get_logger("record_demo").fatal(str(err))
-        code = 1
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    raise SystemExit(code)
+def main(args=None) -> int:
+    # a ValueError: bad parameters, or a bag that cannot be written
+    return run_node(RecordDemoNode, name="record_demo", until=lambda node: node.finished,
+                    errors=(ValueError,), args=args)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -17,13 +17,13 @@ Everything else is core.replay.ReplayService; see its docstring.
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
-import rclpy
 from myoe_msgs.srv import InsertChunk, MayInsert, Sample, Stats
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -32,8 +32,8 @@ from myoe_agent import tensor_conversions
 from myoe_agent.core.labels import LabelConfig
 from myoe_agent.core.replay import Chunk, ReplayConfig, ReplayError, ReplayService
 from myoe_robot_interface import params
+from myoe_robot_interface.run_node import run_node
 from myoe_robot_interface.spec import RobotSpec
-from myoe_robot_interface.spin import spin
 
 
 class ReplayServerNode(Node):
@@ -163,23 +163,12 @@ def read_spec_file(path: str) -> RobotSpec:
         raise ValueError(f"spec_file {path} is not a readable RobotSpec JSON: {err}") from None
 
 
-def main(args=None) -> None:
-    rclpy.init(args=args)
-    node, code = None, 0
-    try:
-        node = ReplayServerNode()
-        executor = MultiThreadedExecutor(num_threads=4)
-        executor.add_node(node)
-        spin(executor, node.finished)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            code = 1 if node.failed else 0
-            node.destroy_node()
-        rclpy.try_shutdown()
-    raise SystemExit(code)
+def main(args=None) -> int:
+    return run_node(ReplayServerNode, name="replay_server",
+                    executor=lambda: MultiThreadedExecutor(num_threads=4),
+                    until=lambda node: node.finished, failure=lambda node: node.failed,
+                    args=args)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 
 from myoe_robot_interface import conversions, params
 from myoe_robot_interface.hardware.camera import Camera, CameraError
+from myoe_robot_interface.run_node import run_node
 
 
 class CameraNode(Node):
@@ -60,21 +59,8 @@ class CameraNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node, status = None, 0
-    try:
-        node = CameraNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (CameraError, ValueError) as err:  # no camera, bad parameters
-        print(f"camera: {err}", file=sys.stderr, flush=True)
-        status = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    # no camera, or bad parameters
+    return run_node(CameraNode, name="camera", errors=(CameraError, ValueError), args=args)
 
 
 if __name__ == "__main__":
