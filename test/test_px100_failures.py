@@ -117,6 +117,7 @@ def test_shutdown_sleeps_then_torque_off_but_a_blocked_joint_keeps_torque_on(
 
 
 def test_the_actor_retries_a_failed_reset_then_ends_the_run_with_the_drivers_reason(ros, capfd):
+    pytest.importorskip("torch", reason="the actor needs the agent (test_no_torch.py)")
     from myoe_agent.nodes.actor import ActorNode
 
     node = driver(ros, reset_pose=RESET, reset_timeout_s=0.5)
