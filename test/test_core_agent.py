@@ -7,9 +7,9 @@ import torch
 from myoe_agent.core.agent import Agent
 from myoe_agent.core.checkpoint import CheckpointError
 from myoe_agent.core.config import AGENTS, load_config
-from myoe_agent.core.point_mass import PointMassEnv
 from myoe_agent.core.synthetic import random_batch, random_observation
 from myoe_robot_interface.spec import RobotSpec
+from myoe_sim_bridge.envs.point_mass import PointMassEnv
 
 SPEC = RobotSpec(robot="test", task="t", state_dim=5, action_dim=3,
                  action_low=(-2.0, 0.0, -1.0), action_high=(2.0, 1.0, 1.0), goal_dim=2)

@@ -18,8 +18,8 @@ import pytest
 
 from myoe_agent.core.agent import Agent
 from myoe_agent.core.config import load_config
-from myoe_agent.core.point_mass import PointMassEnv, PointMassExpert
 from myoe_agent.core.train_loop import train_online
+from myoe_sim_bridge.envs.point_mass import PointMassEnv, PointMassExpert
 
 PRESET = "tiny"
 # 3,000 steps reached 0.85 here (seed 0, 1,625 updates, still rising: 1.00 train success over

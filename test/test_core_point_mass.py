@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from myoe_agent.core.episode import validate
-from myoe_agent.core.point_mass import PointMassEnv, PointMassExpert
 from myoe_agent.core.train_loop import collect_episode, expert_policy
+from myoe_sim_bridge.envs.point_mass import PointMassEnv, PointMassExpert
 
 
 def test_expert_solves_every_goal_and_episodes_match_the_format():

@@ -8,9 +8,9 @@ from torch import nn
 
 from myoe_agent.core.agent import Agent
 from myoe_agent.core.config import load_config
-from myoe_agent.core.point_mass import PointMassEnv
 from myoe_agent.core.preference_regret import intrinsic_reward, preference_regret
 from myoe_agent.core.returns import gae
+from myoe_sim_bridge.envs.point_mass import PointMassEnv
 
 H, N = 4, 2
 

@@ -7,8 +7,8 @@ from myoe_agent.core import world_model_loss as wml
 from myoe_agent.core.agent import Agent
 from myoe_agent.core.config import load_config
 from myoe_agent.core.distributions import LatentSpace
-from myoe_agent.core.point_mass import PointMassEnv
 from myoe_agent.core.synthetic import random_batch
+from myoe_sim_bridge.envs.point_mass import PointMassEnv
 
 PREF_TERMS = ("prefdyn", "prefrep", "dist")
 

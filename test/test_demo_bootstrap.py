@@ -10,10 +10,10 @@ from myoe_agent.core.config import load_config
 from myoe_agent.core.demo_mix import demo_rows, mix_demos
 from myoe_agent.core.distributions import symlog
 from myoe_agent.core.labels import label_episode
-from myoe_agent.core.point_mass import PointMassEnv, PointMassExpert
 from myoe_agent.core.synthetic import random_batch
 from myoe_agent.core.train_loop import SequenceReplay, collect_episode, expert_policy, train_online
 from myoe_robot_interface.spec import RobotSpec
+from myoe_sim_bridge.envs.point_mass import PointMassEnv, PointMassExpert
 
 SPEC = RobotSpec(robot="test", task="t", state_dim=5, action_dim=3,
                  action_low=(-2.0, 0.0, -1.0), action_high=(2.0, 1.0, 1.0), goal_dim=2)

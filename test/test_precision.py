@@ -6,9 +6,9 @@ import torch
 from myoe_agent.core import precision
 from myoe_agent.core.agent import Agent
 from myoe_agent.core.config import config_hash, load_config
-from myoe_agent.core.point_mass import PointMassEnv
 from myoe_agent.core.precision import cpu_description, resolve_autocast
 from myoe_agent.core.synthetic import random_batch
+from myoe_sim_bridge.envs.point_mass import PointMassEnv
 
 CPU = torch.device("cpu")
 

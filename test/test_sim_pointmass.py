@@ -1,11 +1,11 @@
-"""The point mass (myoe_agent.core.point_mass) through the bridge: registry, options, joint
+"""The point mass (myoe_sim_bridge.envs.point_mass) through the bridge: registry, options, joint
 state, and its expert driving it over DDS through the scripted_expert node."""
 
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
-pytest.importorskip("myoe_agent.core.point_mass")
+pytest.importorskip("myoe_sim_bridge.envs.point_mass")
 
 from myoe_sim_bridge.envs.registry import make_env, valid_tasks  # noqa: E402
 from myoe_sim_bridge.expert_node import ExpertNode  # noqa: E402

@@ -1,4 +1,4 @@
-# The small 2-D point mass of myoe_agent.core.point_mass behind the robot interface (a fast
+# The small 2-D point mass of myoe_sim_bridge/envs/point_mass.py behind the robot interface (a fast
 # environment for tests and CPU runs). Options the point mass does not take must stay unset.
 #   ./myoe run myoe_sim_bridge sim_bridge --ros-args --params-file <this file>
 #   ./myoe run myoe_sim_bridge scripted_expert --ros-args --params-file <this file>

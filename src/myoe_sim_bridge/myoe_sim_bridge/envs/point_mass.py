@@ -7,8 +7,9 @@ optionally, drawn in a 64x64 top-view camera).
 Dynamics per step: v <- damping v + accel a, p <- p + v (a wall stops the motion across it).
 Success: |p - g| < goal_radius. Rewards: "sparse"/"success" 1 on success, else 0; "dense"
 minus the distance. Episodes run max_episode_steps actions (truncation), or end at the first
-success with is_terminal when terminate_on_success. Implements core.env_api.SimEnv; the sim
-bridge serves it as robot "pointmass", task "reach". PointMassExpert is a PD controller.
+success with is_terminal when terminate_on_success. Implements myoe_robot_interface.env_api
+.SimEnv; the sim bridge serves it as robot "pointmass", task "reach" (pointmass_env.py), and
+core tests and benchmarks drive it in-process. PointMassExpert is a PD controller.
 """
 
 from __future__ import annotations

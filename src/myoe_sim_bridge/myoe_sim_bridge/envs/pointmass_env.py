@@ -1,4 +1,4 @@
-"""The 2-D point mass of `myoe_agent.core.point_mass` (a SimEnv of its own) behind the bridge.
+"""The 2-D point mass of `point_mass.py` (a SimEnv of its own) behind the bridge.
 
 The module is imported only when a point mass is asked for. Its constructor receives the seed
 and those of the bridge's options it declares that were set (unset ones keep the point mass's
@@ -20,9 +20,9 @@ DEFAULT_TASKS = ("reach",)
 
 def _module():
     try:
-        from myoe_agent.core import point_mass
+        from myoe_sim_bridge.envs import point_mass
     except ImportError as err:
-        raise ValueError(f"robot 'pointmass' needs myoe_agent.core.point_mass: {err}") from None
+        raise ValueError(f"robot 'pointmass' needs envs.point_mass: {err}") from None
     return point_mass
 
 
@@ -78,4 +78,4 @@ def make_pointmass_expert(task: str) -> Any:
             expert_class = getattr(module, name)
             accepted = inspect.signature(expert_class).parameters
             return expert_class(task=task) if "task" in accepted else expert_class()
-    raise ValueError("myoe_agent.core.point_mass has no scripted expert class")
+    raise ValueError("myoe_sim_bridge.envs.point_mass has no scripted expert class")
