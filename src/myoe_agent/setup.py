@@ -25,7 +25,6 @@ setup(
             'learner = myoe_agent.nodes.learner:main',
             'replay_server = myoe_agent.nodes.replay_server:main',
             'record_demo = myoe_agent.nodes.record_demo:main',
-            'camera = myoe_robot_interface.hardware.camera_node:main',
             'bringup = myoe_agent.tools.bringup:main',
             'main_job = myoe_agent.tools.main_job:main',
             'bag_to_episodes = myoe_agent.tools.bag_to_episodes:main',
