@@ -53,10 +53,15 @@ def run(end: str, fail_on_destroy: bool = False, raise_at_start: bool = False,
     proc = subprocess.Popen(
         [sys.executable, "-c", SCRIPT, end, str(int(fail_on_destroy)), str(int(raise_at_start))],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    if interrupt is not None:
-        assert proc.stdout.readline() == "spinning\n"
-        proc.send_signal(interrupt)
-    out, err = proc.communicate(timeout=60)
+    try:
+        if interrupt is not None:
+            assert proc.stdout.readline() == "spinning\n"
+            proc.send_signal(interrupt)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:  # every process a test starts ends with it
+            proc.kill()
+            proc.communicate()
     return proc.returncode, out, err
 
 
