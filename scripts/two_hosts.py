@@ -192,7 +192,7 @@ class Probe:
         from myoe_msgs.msg import EpisodeResult, PolicyWeights
         from myoe_msgs.srv import Stats
 
-        from myoe_agent.nodes import qos
+        from myoe_robot_interface import qos
 
         self.node, self.results, self.weights = node, [], {}
         self.stats: dict[str, dict[str, float]] = {}
@@ -284,9 +284,9 @@ def _write_json(path: Path, data: dict) -> None:
 
 def main_job(args: argparse.Namespace) -> int:
     """The main job's graph with the learner and replay on one host, sim and actor on the other."""
-    from myoe_agent.ros_domain import claim_domain_id
     from myoe_lab import evaluate
     from myoe_lab.expert_demos import prepare_demos
+    from myoe_robot_interface.ros_domain import claim_domain_id
 
     reason = unavailable()
     if reason:

@@ -13,7 +13,7 @@ import torch
 
 from myoe_agent.core import weights_codec
 from myoe_agent.core.actor_loop import STOP_WAIT_S, WAITING_LOG_S, ActorLoop, ActorSettings
-from myoe_agent.core.spec import RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 SPEC = RobotSpec("fake", "reach", state_dim=3, action_dim=2, action_low=(-1.0, -1.0),
                  action_high=(1.0, 1.0))

@@ -7,8 +7,8 @@ import torch
 from myoe_agent.core.agent import Agent
 from myoe_agent.core.checkpoint import CheckpointError
 from myoe_agent.core.config import AGENTS, load_config
-from myoe_agent.core.spec import RobotSpec
 from myoe_lab.synthetic import random_batch, random_observation
+from myoe_robot_interface.spec import RobotSpec
 from myoe_sim_bridge.envs.point_mass import PointMassEnv
 
 SPEC = RobotSpec(robot="test", task="t", state_dim=5, action_dim=3,

@@ -10,10 +10,15 @@ import sys
 import numpy as np
 import pytest
 
-from myoe_agent.hardware.backend import HardwareTask, JointReading, RobotBackend, SerialFault
-from myoe_agent.hardware.episode_phases import EpisodeMachine, EpisodeSettings, Phase
-from myoe_agent.hardware.reset_sequence import ResetSequence
-from myoe_agent.hardware.safety import ActionGate, JointLimits, SafetyLimiter
+from myoe_robot_interface.hardware.backend import (
+    HardwareTask,
+    JointReading,
+    RobotBackend,
+    SerialFault,
+)
+from myoe_robot_interface.hardware.episode_phases import EpisodeMachine, EpisodeSettings, Phase
+from myoe_robot_interface.hardware.reset_sequence import ResetSequence
+from myoe_robot_interface.hardware.safety import ActionGate, JointLimits, SafetyLimiter
 
 LIMITS = JointLimits(names=("a", "b", "c"), lower=np.full(3, -1.0), upper=np.full(3, 1.0),
                      max_velocity=np.full(3, 2.0))  # 0.2 rad per tick at 10 Hz
@@ -434,7 +439,8 @@ def test_settings_come_from_the_node_parameters():
 
 def test_the_machine_and_the_reset_sequence_import_no_ros_and_no_torch():
     code = ("import sys\n"
-            "import myoe_agent.hardware.episode_phases, myoe_agent.hardware.reset_sequence\n"
+            "import myoe_robot_interface.hardware.episode_phases\n"
+            "import myoe_robot_interface.hardware.reset_sequence\n"
             "print(sorted(m for m in ('rclpy', 'torch') if m in sys.modules))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=60, check=True)

@@ -19,8 +19,8 @@ from myoe_agent.core.episode import column_dtype, column_shapes
 from myoe_agent.core.learner_loop import LearnerLoop, LearnerSettings, ResumeError, open_agent
 from myoe_agent.core.replay.chunks import Chunk
 from myoe_agent.core.replay.server import ReplayConfig, ReplayService
-from myoe_agent.core.spec import RobotSpec
 from myoe_agent.core.update_batches import service_sample
+from myoe_robot_interface.spec import RobotSpec
 
 SPEC = RobotSpec("fake", "reach", state_dim=3, action_dim=2, action_low=(-1.0, -1.0),
                  action_high=(1.0, 1.0))

@@ -25,18 +25,6 @@ ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml", "cv2": "python3
 RUNTIME_TAGS = ("depend", "exec_depend")
 # What a robot computer installs: it must run without torch (issue 17).
 NO_TORCH = ("myoe_px100_driver", "myoe_7bot_driver", "myoe_robot_interface")
-# nodes/ <-> hardware/ imports of myoe_agent that myoe_robot_interface (issue 17, step 1)
-# removes by moving both sides out; allowed only while myoe_agent/hardware/ exists, and no
-# others: a new one fails now, and every one fails once hardware/ has moved.
-KNOWN_NODES_HARDWARE = {
-    ("myoe_agent.nodes.camera", "myoe_agent.hardware.camera"),
-    ("myoe_agent.hardware.episode_client", "myoe_agent.nodes.qos"),
-    ("myoe_agent.hardware.hardware_node", "myoe_agent.nodes.params"),
-    ("myoe_agent.hardware.hardware_node", "myoe_agent.nodes.qos"),
-    ("myoe_agent.hardware.node_params", "myoe_agent.nodes.params"),
-}
-
-
 def declared(package: str) -> set[str]:
     root = ET.parse(SRC / package / "package.xml").getroot()
     return {e.text.strip() for tag in RUNTIME_TAGS for e in root.iter(tag) if e.text}
@@ -194,19 +182,17 @@ def as_module(name: str) -> str:
     return ".".join(parts)
 
 
-def test_myoe_agent_nodes_and_hardware_do_not_import_each_other():
-    found = set()
-    for module in package_modules("myoe_agent"):
-        side = module.split(".")[1] if "." in module else ""
-        other = {"nodes": "myoe_agent.hardware", "hardware": "myoe_agent.nodes"}.get(side)
-        for name, _, _ in imports(module):
-            if other and (name == other or name.startswith(other + ".")):
-                found.add((module, as_module(name)))
-    # `from myoe_agent.nodes import qos` names the package and the module: keep the module
-    found = {(a, b) for a, b in found if not any(a == c and d.startswith(b + ".")
-                                                 for c, d in found)}
-    moved = not (SRC / "myoe_agent" / "myoe_agent" / "hardware").is_dir()
-    assert found - (set() if moved else KNOWN_NODES_HARDWARE) == set()
+def test_node_helpers_and_hardware_import_one_way():
+    """The hardware base builds on the node helpers (qos, params, spin, run_node) and never the
+    other way round, so the two cannot form a cycle (they did as myoe_agent's nodes/ and
+    hardware/ before myoe_robot_interface); and myoe_agent holds no hardware/ any more."""
+    hardware = "myoe_robot_interface.hardware"
+    found = {(module, name) for module in package_modules("myoe_robot_interface")
+             if not (module == hardware or module.startswith(hardware + "."))
+             for name, _, _ in imports(module)
+             if name == hardware or name.startswith(hardware + ".")}
+    assert found == set()
+    assert not list((SRC / "myoe_agent" / "myoe_agent" / "hardware").glob("*.py"))
 
 
 @pytest.mark.parametrize("package", [p for p in NO_TORCH if p in PYTHON_PACKAGES])

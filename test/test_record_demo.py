@@ -15,11 +15,11 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from myoe_agent import conversions
 from myoe_agent.bags import converter, synthetic
 from myoe_agent.bags.metadata import KEY_EPISODES, custom_json, read_metadata
 from myoe_agent.nodes.record_demo import RecordDemoNode
 from myoe_agent.tools.child_process import die_with_parent
+from myoe_robot_interface import conversions
 
 SPEC = synthetic.small_spec()
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -67,7 +67,7 @@ def test_recorder_node_records_what_the_robot_published(ros, tmp_path):
     streams = [synthetic.episode_stream(SPEC, e, 15, seed=e, success_from=9) for e in (3, 4)]
     stale = synthetic.episode_stream(SPEC, 2, 3, seed=9)[2:]  # the tail of an earlier episode
     robot.play(stale + streams[0] + streams[1])
-    ros.spin_until(lambda: node.finished, 20, "two recorded episodes")
+    ros.spin_until(node.finished.done, 20, "two recorded episodes")
     assert node.recorder.dropped >= 1  # the stale tail was not recorded
 
     report = converter.read_episodes(tmp_path / "demo", progress=False)

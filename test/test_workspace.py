@@ -22,7 +22,7 @@ def console_scripts(package: str) -> list[str]:
 
 def test_layout_has_the_six_packages():
     assert PACKAGES == ["myoe_7bot_driver", "myoe_agent", "myoe_lab", "myoe_msgs",
-                        "myoe_px100_driver", "myoe_sim_bridge"]
+                        "myoe_px100_driver", "myoe_robot_interface", "myoe_sim_bridge"]
 
 
 @pytest.mark.parametrize("package", PACKAGES)

@@ -25,7 +25,6 @@ setup(
             'learner = myoe_agent.nodes.learner:main',
             'replay_server = myoe_agent.nodes.replay_server:main',
             'record_demo = myoe_agent.nodes.record_demo:main',
-            'camera = myoe_agent.nodes.camera:main',
             'bringup = myoe_agent.tools.bringup:main',
             'bag_to_episodes = myoe_agent.tools.bag_to_episodes:main',
             'record_demos = myoe_agent.tools.record_demos:main',

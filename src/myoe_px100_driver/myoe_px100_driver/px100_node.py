@@ -1,5 +1,6 @@
 """px100_driver: the Trossen PincherX-100 behind the robot interface (see
-`myoe_agent.hardware.hardware_node` for the shared topics and services), for block picking.
+`myoe_robot_interface.hardware.hardware_node` for the shared topics and services), for block
+picking.
 
 Beyond the shared interface:
   sub  task_success (std_msgs/Bool)           success of this episode, from a person
@@ -14,19 +15,17 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
 from myoe_msgs.srv import RebootServo
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from std_msgs.msg import Bool
 
-from myoe_agent.hardware.backend import SerialFault
-from myoe_agent.hardware.hardware_node import HardwareNode
-from myoe_agent.nodes import params, qos
-from myoe_agent.nodes.spin import spin
 from myoe_px100_driver.emulator import DynamixelBusEmulator
 from myoe_px100_driver.pick_task import BlockPickingTask
 from myoe_px100_driver.px100_arm import Px100Arm
+from myoe_robot_interface import params, qos
+from myoe_robot_interface.hardware.backend import SerialFault
+from myoe_robot_interface.hardware.driver_node import run_driver
+from myoe_robot_interface.hardware.hardware_node import HardwareNode
 
 EMULATED_LATENCY_MS = 50.0  # the reply window's latency term on the emulated bus, at least
 
@@ -98,23 +97,7 @@ class Px100Node(HardwareNode):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node, status = None, 0
-    try:
-        node = Px100Node()
-        executor = MultiThreadedExecutor(num_threads=3)
-        executor.add_node(node)
-        spin(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (SerialFault, ValueError) as err:  # the start-up checks: missing servos, bad parameters
-        print(f"px100_driver: {err}", file=sys.stderr, flush=True)
-        status = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_driver(Px100Node, name="px100_driver", args=args)
 
 
 if __name__ == "__main__":

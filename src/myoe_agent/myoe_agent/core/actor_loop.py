@@ -27,8 +27,8 @@ import numpy as np
 from myoe_agent.core.episode import EpisodeError
 from myoe_agent.core.episode_buffer import EpisodeBuffer
 from myoe_agent.core.settings import setting
-from myoe_agent.core.spec import RobotSpec
 from myoe_agent.core.weight_swap import WeightSwap
+from myoe_robot_interface.spec import RobotSpec
 
 MODES = ("train", "eval")
 STOP_WAIT_S = 10.0  # after max_episodes: how long the last inserts may take to be answered

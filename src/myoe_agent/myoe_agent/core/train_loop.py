@@ -22,13 +22,13 @@ from collections.abc import Callable
 import numpy as np
 
 from myoe_agent.core.agent import Agent
-from myoe_agent.core.env_api import Expert, SimEnv
 from myoe_agent.core.episode import Episode, column_dtype
 from myoe_agent.core.learner_loop import LearnerLoop, LearnerSettings
 from myoe_agent.core.replay.chunks import Chunk
 from myoe_agent.core.replay.server import ReplayConfig, ReplayService
-from myoe_agent.core.spec import IMAGE_PREFIX, RobotSpec
 from myoe_agent.core.update_batches import service_sample
+from myoe_robot_interface.env_api import Expert, SimEnv
+from myoe_robot_interface.spec import IMAGE_PREFIX, RobotSpec
 
 LOG = logging.getLogger(__name__)
 

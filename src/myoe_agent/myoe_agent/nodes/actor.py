@@ -21,22 +21,22 @@ from __future__ import annotations
 import dataclasses
 import sys
 
-import rclpy
 from myoe_msgs.msg import Action, EpisodeResult, Observation, PolicyWeights
 from myoe_msgs.srv import InsertChunk, Reset, SetMode, Stats
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
-from myoe_agent import conversions
+from myoe_agent import tensor_conversions
 from myoe_agent.core.actor_loop import ActorLoop, ActorSettings
-from myoe_agent.core.spec import RobotSpec
-from myoe_agent.nodes import params, qos
+from myoe_agent.nodes import agent_setup
 from myoe_agent.nodes.ratio_hold import RatioHold, check_setting, holds_for_learner
 from myoe_agent.nodes.settings import declare_settings
-from myoe_agent.nodes.spin import spin
+from myoe_robot_interface import conversions, params, qos
+from myoe_robot_interface.run_node import run_node
+from myoe_robot_interface.spec import RobotSpec
 
 
 class ActorNode(Node):
@@ -46,7 +46,7 @@ class ActorNode(Node):
         super().__init__("actor", **kwargs)
         self.settings = declare_settings(self, ActorSettings)
         check_setting(self.settings.hold_for_learner)
-        self.agent_params = params.declare_agent_params(self)
+        self.agent_params = agent_setup.declare_agent_params(self)
         self.finished = Future()  # done after max_episodes, or after a reset that failed
         self.loop: ActorLoop | None = None
         self.ready = False
@@ -57,7 +57,7 @@ class ActorNode(Node):
     def setup(self, spec: RobotSpec) -> None:
         """Build the agent for the robot's spec, then open the interfaces and start."""
         self.spec, io = spec, self._io
-        self.agent = params.make_agent(self.agent_params, spec)
+        self.agent = agent_setup.make_agent(self.agent_params, spec)
         self.loop = ActorLoop(self.agent, spec, self.settings, self.get_logger())
         self.pub_action = self.create_publisher(Action, "action", qos.STEPS)
         self.pub_result = self.create_publisher(EpisodeResult, "episode_result", qos.STEPS)
@@ -131,7 +131,7 @@ class ActorNode(Node):
                 out.action, episode_id=msg.episode_id, step=msg.step,
                 stamp=self.get_clock().now().to_msg(), policy_version=self.loop.policy_version))
         for chunk in out.chunks:
-            self.cli_insert.call_async(InsertChunk.Request(chunk=conversions.episode_to_chunk(
+            self.cli_insert.call_async(InsertChunk.Request(chunk=tensor_conversions.episode_to_chunk(
                 chunk.columns, source=self._name, episode_id=chunk.episode_id,
                 chunk_index=chunk.index, is_final=chunk.final, mode=chunk.mode,
                 stamp=self.get_clock().now().to_msg()))).add_done_callback(self.on_insert_answer)
@@ -170,26 +170,12 @@ class ActorNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node, status = None, 0
-    try:
-        node = ActorNode()
-        # single-threaded on purpose: rclpy's MultiThreadedExecutor re-submits a pending task
-        # (every service answer is one) until a worker picks it up, and on 2 busy cores that
-        # spin took the actor from ~200 to ~10 steps/s; weights decode in a thread of their own
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        spin(executor, node.finished)
-        if node.failure:
-            print(f"actor: {node.failure}", file=sys.stderr, flush=True)
-            status = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    # single-threaded on purpose: rclpy's MultiThreadedExecutor re-submits a pending task
+    # (every service answer is one) until a worker picks it up, and on 2 busy cores that
+    # spin took the actor from ~200 to ~10 steps/s; weights decode in a thread of their own
+    return run_node(ActorNode, name="actor", executor=SingleThreadedExecutor,
+                    until=lambda node: node.finished, failure=lambda node: node.failure,
+                    args=args)
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ thread while one update trains (core.prefetch; 0: sampled between updates).
 from __future__ import annotations
 
 import json
+import sys
 import threading
 from pathlib import Path
 
@@ -24,18 +25,19 @@ import rclpy
 from myoe_msgs.msg import PolicyWeights
 from myoe_msgs.srv import Sample, Stats
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
-from myoe_agent import conversions
+from myoe_agent import tensor_conversions
 from myoe_agent.core import weights_codec
 from myoe_agent.core.learner_loop import LearnerLoop, LearnerSettings, ResumeError, open_agent
-from myoe_agent.core.spec import RobotSpec
-from myoe_agent.nodes import params, qos
+from myoe_agent.nodes import agent_setup
 from myoe_agent.nodes.settings import declare_settings
-from myoe_agent.nodes.spin import spin
 from myoe_agent.nodes.thread_call import call_from_thread
+from myoe_robot_interface import params, qos
+from myoe_robot_interface.run_node import run_node
+from myoe_robot_interface.spec import RobotSpec
 
 
 class LearnerNode(Node):
@@ -43,7 +45,7 @@ class LearnerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("learner", **kwargs)
-        self.agent_params = params.declare_agent_params(self)
+        self.agent_params = agent_setup.declare_agent_params(self)
         self.settings = s = declare_settings(self, LearnerSettings)
         self.finished = Future()
         self.failed: str | None = None
@@ -75,7 +77,7 @@ class LearnerNode(Node):
 
     def setup(self, spec: RobotSpec) -> None:
         """Build or resume the agent, publish its weights, start the training thread."""
-        fresh = params.make_agent(self.agent_params, spec)
+        fresh = agent_setup.make_agent(self.agent_params, spec)
         try:
             agent = open_agent(fresh, self.settings.run_dir, self.settings.keep_checkpoints, spec,
                                self.agent_params["device"], self.get_logger())
@@ -117,7 +119,7 @@ class LearnerNode(Node):
             if table != "positive":
                 cancel.wait(0.2)
             return None, answer.message if answer is not None else "no answer"
-        return conversions.tensors_to_arrays(answer.batch.tensors), ""
+        return tensor_conversions.tensors_to_arrays(answer.batch.tensors), ""
 
     def publish_weights(self, out) -> None:
         """The loop's weights sink: one core.learner_loop.WeightsOut as a message."""
@@ -154,25 +156,14 @@ class LearnerNode(Node):
         return response
 
 
-def main(args=None) -> None:
-    rclpy.init(args=args)
-    node, code = None, 0
-    try:
-        node = LearnerNode()
-        # training has a thread of its own; one executor thread serves ROS (rclpy's
-        # MultiThreadedExecutor busy-spins on pending tasks and took the GIL from training)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        spin(executor, node.finished)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()  # stops training and checkpoints first
-            code = 1 if node.failed else 0  # after the training thread has ended
-        rclpy.try_shutdown()
-    raise SystemExit(code)
+def main(args=None) -> int:
+    # training has a thread of its own; one executor thread serves ROS (rclpy's
+    # MultiThreadedExecutor busy-spins on pending tasks and took the GIL from training).
+    # destroy_node stops training and checkpoints before the failure is read.
+    return run_node(LearnerNode, name="learner", executor=SingleThreadedExecutor,
+                    until=lambda node: node.finished, failure=lambda node: node.failed,
+                    args=args)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

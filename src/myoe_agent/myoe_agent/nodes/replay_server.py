@@ -17,23 +17,23 @@ Everything else is core.replay.ReplayService; see its docstring.
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
-import rclpy
 from myoe_msgs.srv import InsertChunk, MayInsert, Sample, Stats
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 
-from myoe_agent import conversions
+from myoe_agent import tensor_conversions
 from myoe_agent.core.labels import LabelConfig
 from myoe_agent.core.replay import Chunk, ReplayConfig, ReplayError, ReplayService
-from myoe_agent.core.spec import RobotSpec
-from myoe_agent.nodes import params
-from myoe_agent.nodes.spin import spin
+from myoe_robot_interface import params
+from myoe_robot_interface.run_node import run_node
+from myoe_robot_interface.spec import RobotSpec
 
 
 class ReplayServerNode(Node):
@@ -124,8 +124,8 @@ class ReplayServerNode(Node):
     def on_insert(self, request: InsertChunk.Request, response: InsertChunk.Response):
         msg = request.chunk
         try:
-            columns = conversions.chunk_to_episode(msg)
-        except conversions.ConversionError as err:
+            columns = tensor_conversions.chunk_to_episode(msg)
+        except tensor_conversions.ConversionError as err:
             result = self.service.refuse_undecodable(msg.source, msg.episode_id,
                                                      msg.chunk_index, str(err))
         else:
@@ -142,7 +142,7 @@ class ReplayServerNode(Node):
         response.ready, response.message = result.ready, result.message
         if result.ready:
             response.batch.header.stamp = self.get_clock().now().to_msg()
-            response.batch.tensors = conversions.arrays_to_tensors(result.sequences.columns)
+            response.batch.tensors = tensor_conversions.arrays_to_tensors(result.sequences.columns)
         return response
 
     def on_may_insert(self, request: MayInsert.Request, response: MayInsert.Response):
@@ -163,23 +163,12 @@ def read_spec_file(path: str) -> RobotSpec:
         raise ValueError(f"spec_file {path} is not a readable RobotSpec JSON: {err}") from None
 
 
-def main(args=None) -> None:
-    rclpy.init(args=args)
-    node, code = None, 0
-    try:
-        node = ReplayServerNode()
-        executor = MultiThreadedExecutor(num_threads=4)
-        executor.add_node(node)
-        spin(executor, node.finished)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            code = 1 if node.failed else 0
-            node.destroy_node()
-        rclpy.try_shutdown()
-    raise SystemExit(code)
+def main(args=None) -> int:
+    return run_node(ReplayServerNode, name="replay_server",
+                    executor=lambda: MultiThreadedExecutor(num_threads=4),
+                    until=lambda node: node.finished, failure=lambda node: node.failed,
+                    args=args)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

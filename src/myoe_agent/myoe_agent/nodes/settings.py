@@ -5,7 +5,7 @@ from __future__ import annotations
 from rclpy.node import Node
 
 from myoe_agent.core.settings import describe
-from myoe_agent.nodes import params
+from myoe_robot_interface import params
 
 
 def declare_settings[T](node: Node, cls: type[T]) -> T:

@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from myoe_agent.hardware import motion
-from myoe_agent.hardware.backend import JointReading
-from myoe_agent.hardware.episode_phases import EpisodeMachine, Phase
+from myoe_robot_interface.hardware import motion
+from myoe_robot_interface.hardware.backend import JointReading
+from myoe_robot_interface.hardware.episode_phases import EpisodeMachine, Phase
 
 
 @dataclasses.dataclass

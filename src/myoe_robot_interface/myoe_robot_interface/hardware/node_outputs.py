@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 from myoe_msgs.msg import Observation
 
-from myoe_agent import conversions
-from myoe_agent.hardware import messages
-from myoe_agent.hardware.backend import JointReading
+from myoe_robot_interface import conversions
+from myoe_robot_interface.hardware import messages
+from myoe_robot_interface.hardware.backend import JointReading
 
 
 class NodeOutputs:
@@ -52,13 +52,13 @@ class NodeOutputs:
     def _open_camera(self):
         if not self.p["camera_device"]:
             return None
-        from myoe_agent.hardware.camera import Camera
+        from myoe_robot_interface.hardware.camera import Camera
 
         return Camera(self.p["camera_device"], self.p["image_height"], self.p["image_width"],
                       fps=self.p["camera_fps"], loop=self.p["camera_loop"])
 
     def _camera_image(self) -> np.ndarray:
-        from myoe_agent.hardware.camera import CameraError
+        from myoe_robot_interface.hardware.camera import CameraError
 
         try:
             return self.camera.latest(timeout=1.0)

@@ -2,21 +2,19 @@
 (sensor_msgs/Image, rgb8, upright) at a fixed rate. For a robot whose driver has no camera of
 its own; a hardware driver can also open one itself (its camera_device parameter).
 
-  ./myoe run myoe_agent camera --ros-args -p device:=/dev/video0 -p rate_hz:=10.0
+  ./myoe run myoe_robot_interface camera --ros-args -p device:=/dev/video0 -p rate_hz:=10.0
 """
 
 from __future__ import annotations
 
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 
-from myoe_agent import conversions
-from myoe_agent.hardware.camera import Camera, CameraError
-from myoe_agent.nodes import params
+from myoe_robot_interface import conversions, params
+from myoe_robot_interface.hardware.camera import Camera, CameraError
+from myoe_robot_interface.run_node import run_node
 
 
 class CameraNode(Node):
@@ -61,21 +59,8 @@ class CameraNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node, status = None, 0
-    try:
-        node = CameraNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (CameraError, ValueError) as err:  # no camera, bad parameters
-        print(f"camera: {err}", file=sys.stderr, flush=True)
-        status = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    # no camera, or bad parameters
+    return run_node(CameraNode, name="camera", errors=(CameraError, ValueError), args=args)
 
 
 if __name__ == "__main__":

@@ -35,9 +35,14 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from myoe_agent.hardware.backend import HardwareTask, JointReading, RobotBackend, SerialFault
-from myoe_agent.hardware.motion import RecoveredActions
-from myoe_agent.hardware.safety import ActionGate
+from myoe_robot_interface.hardware.backend import (
+    HardwareTask,
+    JointReading,
+    RobotBackend,
+    SerialFault,
+)
+from myoe_robot_interface.hardware.motion import RecoveredActions
+from myoe_robot_interface.hardware.safety import ActionGate
 
 COUNTERS = ("steps", "episodes", "rejected_actions", "stale_actions", "late_actions",
             "serial_errors")

@@ -25,16 +25,15 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallb
 from rclpy.node import Node
 from sensor_msgs.msg import Image, JointState
 
-from myoe_agent import conversions
-from myoe_agent.hardware import robot_config
-from myoe_agent.hardware.backend import HardwareTask, RobotBackend
-from myoe_agent.hardware.episode_phases import EpisodeMachine, EpisodeSettings, Phase
-from myoe_agent.hardware.node_outputs import NodeOutputs
-from myoe_agent.hardware.node_params import declare_hardware_params
-from myoe_agent.hardware.reset_sequence import ResetSequence
-from myoe_agent.hardware.safety import ActionGate, SafetyLimiter
-from myoe_agent.hardware.safety_services import SafetyServices
-from myoe_agent.nodes import qos
+from myoe_robot_interface import conversions, qos
+from myoe_robot_interface.hardware import robot_config
+from myoe_robot_interface.hardware.backend import HardwareTask, RobotBackend
+from myoe_robot_interface.hardware.episode_phases import EpisodeMachine, EpisodeSettings, Phase
+from myoe_robot_interface.hardware.node_outputs import NodeOutputs
+from myoe_robot_interface.hardware.node_params import declare_hardware_params
+from myoe_robot_interface.hardware.reset_sequence import ResetSequence
+from myoe_robot_interface.hardware.safety import ActionGate, SafetyLimiter
+from myoe_robot_interface.hardware.safety_services import SafetyServices
 
 __all__ = ["HardwareNode", "Phase"]  # Phase: where the drivers' tests import it from
 
