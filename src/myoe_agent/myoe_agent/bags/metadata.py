@@ -11,7 +11,14 @@ from io import StringIO
 from pathlib import Path
 from typing import Any
 
-from rosbags.interfaces import Qos
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2.metadata import dump_qos_v9
 from ruamel.yaml import YAML
 from ruamel.yaml.error import YAMLError
@@ -131,3 +138,17 @@ def custom_json(custom: dict[str, str] | None, key: str) -> Any:
         return json.loads(custom[key])
     except (TypeError, json.JSONDecodeError) as err:
         raise BagError(f"custom_data[{key!r}] is not valid JSON ({err})") from None
+
+
+def to_bag_qos(profile) -> Qos:
+    """An rclpy QoSProfile as rosbags' Qos (for offered_qos_profiles in metadata.yaml); read by
+    attribute, so this module needs no rclpy."""
+    def span(duration) -> QosTime:
+        ns = int(duration.nanoseconds)
+        return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
+
+    return Qos(QosHistory(int(profile.history)), int(profile.depth),
+               QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
+               span(profile.deadline), span(profile.lifespan),
+               QosLiveliness(int(profile.liveliness)), span(profile.liveliness_lease_duration),
+               bool(profile.avoid_ros_namespace_conventions))

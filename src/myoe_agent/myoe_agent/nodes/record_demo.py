@@ -16,20 +16,18 @@ import sys
 from pathlib import Path
 
 from myoe_msgs.msg import Action, Observation
-from myoe_msgs.srv import GetSpec
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rclpy.task import Future
-from rosbags.interfaces import Qos, QosTime
 from sensor_msgs.msg import Image, JointState
 from std_srvs.srv import Trigger
 
+from myoe_agent.bags.metadata import to_bag_qos
 from myoe_agent.bags.recording import Recorder, RecorderOptions, bag_custom_data
 from myoe_agent.bags.typestore import ACTION, IMAGE, JOINT_STATE, OBSERVATION
 from myoe_agent.bags.writer import EpisodeBagWriter
-from myoe_robot_interface import conversions
+from myoe_robot_interface.params import SpecWaiter, declare
 from myoe_robot_interface.run_node import run_node
 from myoe_robot_interface.spec import RobotSpec
 
@@ -38,46 +36,32 @@ from myoe_robot_interface.spec import RobotSpec
 STEPS_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
-def to_bag_qos(profile: QoSProfile) -> Qos:
-    """An rclpy QoS profile as rosbags' Qos (for offered_qos_profiles in metadata.yaml)."""
-    def span(duration) -> QosTime:
-        ns = int(duration.nanoseconds)
-        return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
-
-    from rosbags.interfaces import QosDurability, QosHistory, QosLiveliness, QosReliability
-    return Qos(QosHistory(int(profile.history)), int(profile.depth),
-               QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
-               span(profile.deadline), span(profile.lifespan),
-               QosLiveliness(int(profile.liveliness)), span(profile.liveliness_lease_duration),
-               bool(profile.avoid_ros_namespace_conventions))
-
-
 class RecordDemoNode(Node):
     """Records one robot's demonstrations; see the module docstring for its interfaces."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__("record_demo", **kwargs)
-        self.output = self._param("output", "", "bag folder to create (empty: "
-                                  "demo_<task>_<time> in the working directory)")
-        boundaries = self._param("boundaries", "flags", "flags: episodes follow the robot's "
-                                 "is_first/is_last; service: ~/start_episode, ~/stop_episode")
-        max_episodes = self._param("max_episodes", 0, "exit after this many complete "
-                                   "episodes (0: record until shut down)")
-        after = self._param("steps_after_success", -1, "end an episode this many steps after "
-                            "its first success (-1: at is_last only)")
-        delay = self._param("close_delay_s", 0.5, "keep an ended episode's file open this "
-                            "long for late actions and frames")
-        keep = self._param("keep_incomplete", True, "list incomplete episodes in the bag "
-                           "(the converter reports and skips them)")
-        skip = self._param("skip_episodes", 0, "leave out the first episodes (lets DDS "
-                           "discovery settle before the first recorded action)")
-        self.action_topic = self._param("action_topic", "action", "where the actions are "
-                                        "(e.g. a teach-mode driver's own topic)")
-        self.joint_states = self._param("record_joint_states", True, "record joint_states")
-        self.cameras = self._param("record_cameras", False, "also record camera/<name>/"
-                                   "image_raw (the observation already holds the images)")
-        self.compress = self._param("compress", True, "zstd-compress the MCAP chunks")
-        period = self._param("progress_period_s", 2.0, "seconds between progress lines")
+        self.output = declare(self, "output", "", "bag folder to create (empty: "
+                              "demo_<task>_<time> in the working directory)")
+        boundaries = declare(self, "boundaries", "flags", "flags: episodes follow the robot's "
+                             "is_first/is_last; service: ~/start_episode, ~/stop_episode")
+        max_episodes = declare(self, "max_episodes", 0, "exit after this many complete "
+                               "episodes (0: record until shut down)")
+        after = declare(self, "steps_after_success", -1, "end an episode this many steps after "
+                        "its first success (-1: at is_last only)")
+        delay = declare(self, "close_delay_s", 0.5, "keep an ended episode's file open this "
+                        "long for late actions and frames")
+        keep = declare(self, "keep_incomplete", True, "list incomplete episodes in the bag "
+                       "(the converter reports and skips them)")
+        skip = declare(self, "skip_episodes", 0, "leave out the first episodes (lets DDS "
+                       "discovery settle before the first recorded action)")
+        self.action_topic = declare(self, "action_topic", "action", "where the actions are "
+                                    "(e.g. a teach-mode driver's own topic)")
+        self.joint_states = declare(self, "record_joint_states", True, "record joint_states")
+        self.cameras = declare(self, "record_cameras", False, "also record camera/<name>/"
+                               "image_raw (the observation already holds the images)")
+        self.compress = declare(self, "compress", True, "zstd-compress the MCAP chunks")
+        period = declare(self, "progress_period_s", 2.0, "seconds between progress lines")
         self.options = RecorderOptions(boundaries, after, max_episodes, delay, keep, skip)
         if self.output and Path(self.output).exists() and any(Path(self.output).iterdir()):
             raise ValueError(f"output {self.output!r} exists and is not empty; choose a new "
@@ -85,32 +69,16 @@ class RecordDemoNode(Node):
         self.recorder: Recorder | None = None
         self.finished = Future()  # done once the bag is closed
         self._logged = 0  # episode summaries logged so far
-        self.cli_spec = self.create_client(GetSpec, "get_spec")
-        self._spec_future = None
         self.srv_start = self.create_service(Trigger, "~/start_episode", self._on_start)
         self.srv_stop = self.create_service(Trigger, "~/stop_episode", self._on_stop)
-        self.tmr_spec = self.create_timer(0.2, self._ask_spec)
+        self.spec_waiter = SpecWaiter(self, "get_spec", self.start)
         self.tmr_tick = self.create_timer(0.1, self._tick)
         self.tmr_progress = self.create_timer(period, self._progress)
 
-    def _param(self, name: str, default, description: str):
-        descriptor = ParameterDescriptor(description=description, read_only=True)
-        return self.declare_parameter(name, default, descriptor).value
-
     # --- start-up: the robot's spec, then the bag and the subscriptions ---------------------
-
-    def _ask_spec(self) -> None:
-        if self._spec_future is None and self.cli_spec.service_is_ready():
-            self._spec_future = self.cli_spec.call_async(GetSpec.Request())
-            self._spec_future.add_done_callback(
-                lambda f: self.start(conversions.msg_to_spec(f.result().spec)))
-        elif self._spec_future is None:
-            self.get_logger().info(f"waiting for {self.cli_spec.srv_name}",
-                                   throttle_duration_sec=5.0)
 
     def start(self, spec: RobotSpec) -> None:
         """Open the bag for this robot and subscribe to its topics."""
-        self.destroy_timer(self.tmr_spec)
         self.spec = spec
         name = self.output or datetime.datetime.now().strftime(f"demo_{spec.task}_%Y%m%d_%H%M%S")
         topics = {"observation": self.resolve_topic_name("observation"),
