@@ -42,3 +42,8 @@ variants:
   drm_bc_pre1200_twohot_repval: {agent: dreamer_bc, runtime.pretrain_updates: 1200,
                                  heads.value_loss: twohot, heads.reward_loss: twohot,
                                  behaviour.repval_scale: 0.3}
+  # and the preference prior on its own GRU core (the reference's), not the action-conditioned
+  # shared one, so r^p stops tracking r^o and the regret 2r^o - r^p no longer mostly cancels
+  myoe_pre1200_twohot_repval_sep: {runtime.pretrain_updates: 1200, heads.value_loss: twohot,
+                                   heads.reward_loss: twohot, behaviour.repval_scale: 0.3,
+                                   ssm.preference_core: separate}
