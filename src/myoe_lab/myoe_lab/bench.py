@@ -15,10 +15,12 @@ Sections, each figure beside the baseline it is a ratio to, measured in the same
      number of actors (tiny preset);
   6. learner in the graph: updates/s of the learner node sampling the replay server over DDS
      (a filled replay), prefetching and not, against the same learner on in-process batches
-     (bench_learner).
-The defaults keep the whole run under 10 minutes on 2 CPU cores; --seconds and --updates trade
-time for precision. The load average is printed with each section: on a shared machine the
-figures move with it.
+     (bench_learner);
+  7. the paper-size model: seconds per update of paper_12m with pixels and state only, 1 and 2
+     threads, against a reference implementation's figures (bench_paper; the longest section).
+The defaults keep the whole run under 15 minutes on 2 quiet CPU cores (section 7 alone takes
+about 5); --seconds and --updates trade time for precision. The load average is printed with
+each section: on a shared machine the figures move with it.
 """
 
 from __future__ import annotations
@@ -286,8 +288,15 @@ def learner_graph(report: Report, args: argparse.Namespace) -> None:
     bench_learner.run(report.say, args.preset, args.seconds)
 
 
+def paper(report: Report, args: argparse.Namespace) -> None:
+    from myoe_lab import bench_paper
+
+    report.section("7. paper_12m seconds per update, batch 16 x 64, imagination 15 (bench_paper)")
+    bench_paper.run(report.say, args.heavy_updates)
+
+
 SECTIONS = {"loop": closed_loop, "latency": latency, "learner": learner, "replay": replay,
-            "scaling": scaling, "learner_graph": learner_graph}
+            "scaling": scaling, "learner_graph": learner_graph, "paper": paper}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -24,9 +24,9 @@ PIXEL_PRESETS = ("pixels_cpu", "paper_12m")
 PAPER_PARAMS = 12_000_000
 
 
-def bench_spec(preset: str):
+def bench_spec(preset: str, state_only: bool = False):
     from myoe_robot_interface.spec import RobotSpec
-    cams = ("corner",) if preset in PIXEL_PRESETS else ()
+    cams = ("corner",) if preset in PIXEL_PRESETS and not state_only else ()
     return RobotSpec(robot="bench", task="bench", state_dim=39, action_dim=4,
                      action_low=(-1.0,) * 4, action_high=(1.0,) * 4, camera_names=cams,
                      goal_dim=3, max_episode_steps=500)
@@ -47,7 +47,7 @@ def run_one(args: argparse.Namespace) -> dict:
     if args.length:
         overrides["runtime.sequence_length"] = args.length
     config = load_config(args.preset, args.agent, overrides)
-    spec = bench_spec(args.preset)
+    spec = bench_spec(args.preset, args.state_only)
     agent = Agent(config, spec, device=args.device)
     batch = random_batch(spec, agent.batch_size, agent.sequence_length)
     for _ in range(args.warmup):
@@ -74,6 +74,8 @@ def run_one(args: argparse.Namespace) -> dict:
     if args.device == "cuda":
         peak = torch.cuda.max_memory_allocated() / 2 ** 20
     return {"preset": args.preset, "agent": args.agent, "batch": agent.batch_size,
+            "cameras": len(spec.camera_names), "median_s": statistics.median(times),
+            "times_s": times,
             "length": agent.sequence_length, "updates_per_s": 1.0 / statistics.median(times),
             "best_updates_per_s": 1.0 / min(times),
             "act_ms": 1e3 * statistics.median(act_times), "params": agent.parameter_counts(),
@@ -126,6 +128,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--threads", type=int, default=1,
                         help="torch threads (1 is steadiest on a shared 2-core machine)")
+    parser.add_argument("--state-only", action="store_true",
+                        help="no camera for the pixel presets (their state-only figure)")
     parser.add_argument("--set", nargs="*", default=[], help="config overrides key=value")
     parser.add_argument("--json", action="store_true", help="print one JSON line per preset")
     args = parser.parse_args(argv)
@@ -141,6 +145,7 @@ def main(argv: list[str] | None = None) -> None:
                     "threads"):
             cmd += [f"--{key}", str(getattr(args, key))]
         cmd += ["--set", *args.set] if args.set else []
+        cmd += ["--state-only"] if args.state_only else []
         proc = subprocess.run(cmd, stdout=subprocess.PIPE, text=True, env=os.environ.copy())
         lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
         if proc.returncode or not lines:

@@ -1,0 +1,72 @@
+"""Seconds per update of the paper-size model (`paper_12m`, 12.6M parameters), batch 16 x 64,
+imagination 15, with a 64x64 camera and state only, at 1 and 2 torch threads, in the precision
+`runtime.autocast: auto` chooses on this CPU; each row in its own process (bench_agent).
+
+The reference figures are a public torch reimplementation of DreamerV3 at the same size and
+batch, fp32, 2 threads, measured side by side with this stack on an AMD EPYC (AVX2) of this
+class (issue 14): 16.7 s per update with 64x64 pixels, 7.1 s state only. The targets are twice
+its speed. On another CPU, or with other jobs on the cores, the reference does not apply: what
+this section measures is this stack on this machine, with the load printed.
+
+    ./myoe run myoe_lab bench --only paper
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from collections.abc import Callable
+
+PEER_S = {"pixels": 16.7, "state": 7.1}  # the reference, 2 threads, fp32 (see the docstring)
+TARGET_S = {"pixels": 8.0, "state": 3.5}
+
+
+def measure(mode: str, threads: int, updates: int, timeout: float) -> dict | None:
+    """One bench_agent row of paper_12m in its own process, or None (failed or timed out)."""
+    cmd = [sys.executable, "-m", "myoe_lab.bench_agent", "--preset", "paper_12m",
+           "--updates", str(updates), "--warmup", "1", "--acts", "5", "--threads",
+           str(threads)] + (["--state-only"] if mode == "state" else [])
+    try:
+        proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                              text=True, env=os.environ.copy(), timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return None
+    found = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
+    return json.loads(found[-1][len("RESULT "):]) if not proc.returncode and found else None
+
+
+def run(say: Callable[[str], None], updates: int = 2, timeout: float = 900.0) -> None:
+    from myoe_lab.bench_agent import precision
+
+    for mode in ("pixels", "state"):
+        for threads in (1, 2):
+            load = os.getloadavg()[0]
+            row = measure(mode, threads, updates, timeout)
+            label = f"paper_12m {mode:<6} {threads} thread{'s' if threads > 1 else ' '}"
+            if row is None:
+                say(f"{label}  failed or ran past {timeout:g} s  [load {load:.1f}]")
+                continue
+            seconds = row["median_s"]
+            times = ", ".join(f"{t:.1f}" for t in row["times_s"])
+            line = (f"{label}  {seconds:6.1f} s/update (timed: {times}; {precision(row)})  "
+                    f"params {row['params']['total']:,}  peak {row['peak_mib']:.0f} MiB")
+            if threads == 2:
+                line += (f"  reference {PEER_S[mode]} s (x{PEER_S[mode] / seconds:.2f} its "
+                         f"speed), target {TARGET_S[mode]} s")
+            say(f"{line}  [load {load:.1f}]")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--updates", type=int, default=2, help="timed updates per row")
+    parser.add_argument("--timeout", type=float, default=900.0, help="seconds per row")
+    args = parser.parse_args(argv)
+    run(lambda line: print(line, flush=True), args.updates, args.timeout)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
