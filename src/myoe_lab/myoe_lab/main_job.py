@@ -1,7 +1,14 @@
-"""The main job: MYOE learns Meta-World button-press-v3 from five demonstrations.
+"""The main job: MYOE learns Meta-World handle-pull-v3 from five demonstrations.
 
   ./myoe main                       # the defaults: ~20 minutes on 2 CPU cores
+  ./myoe main --task button-press-v3 --minutes 5
   ./myoe main --minutes 5 --preset tiny --run-dir runs/quick
+
+handle-pull-v3 is a task that behaviour cloning of the five demos does not solve (its BC floor,
+docs/bc_floor.md, is 0.47), so the job shows what MYOE is for. Its task settings (TASK_SETTINGS)
+are the ones the ablation found to matter there (docs/results.md): 1,200 pretraining updates,
+two-hot value and reward heads with the replay value loss, the preference prior on its own core.
+Any other task runs with the agent's defaults; --config-overrides replaces the task settings.
 
 The evaluation protocol (myoe_lab/evaluate.py) with a wall-clock budget: it prepares the five
 expert episodes, starts the learning graph (sim bridge, actor, replay server, learner) as
@@ -14,14 +21,40 @@ summary line is printed. The headline is the success rate over the last 20 eval 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
+from pathlib import Path
 
 from myoe_agent.core.metrics_log import format_duration
 from myoe_lab import episode_log, evaluate
+from myoe_lab.report import bc_floor_cells
+from myoe_lab.sweep import task_label
 
-MAIN_DEFAULTS = evaluate.Protocol(minutes=20.0, last_n=20, episode_steps=150,
-                                  eval_interval=5, eval_episodes=5)
+MAIN_TASK = "handle-pull-v3"
+# what the main job runs a task with unless --config-overrides says otherwise (issue 13)
+TASK_SETTINGS = {
+    "handle-pull-v3": {"runtime.pretrain_updates": 1200, "heads.value_loss": "twohot",
+                       "heads.reward_loss": "twohot", "behaviour.repval_scale": 0.3,
+                       "ssm.preference_core": "separate"},
+}
+MAIN_DEFAULTS = evaluate.Protocol(task=MAIN_TASK, minutes=20.0, last_n=20, episode_steps=150,
+                                  eval_interval=5, eval_episodes=5, config_overrides="")
+BC_FLOOR_CSV = "docs/bc_floor.csv"  # the bc_floor tool's table, from the repository root
+
+
+def with_task_settings(args: argparse.Namespace) -> argparse.Namespace:
+    """The task's settings where --config-overrides was not given (its default is empty)."""
+    if not args.config_overrides:
+        args.config_overrides = json.dumps(TASK_SETTINGS.get(args.task, {}))
+    return args
+
+
+def bc_floor(task: str, noise: float, path: str = BC_FLOOR_CSV) -> str:
+    """The task's BC floor as "mean ± std", or a hint where the table is not found."""
+    if not Path(path).is_file():
+        return f"not found ({path}; ./myoe run myoe_lab bc_floor makes it)"
+    return bc_floor_cells(path).get(task_label(task, noise), "not measured for this task")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -29,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     evaluate.add_arguments(parser, MAIN_DEFAULTS)
     try:
-        protocol = evaluate.protocol_from_args(parser.parse_args(argv))
+        protocol = evaluate.protocol_from_args(with_task_settings(parser.parse_args(argv)))
     except ValueError as err:
         parser.error(str(err))
     run_dir, summary = evaluate.run(protocol)
@@ -41,7 +74,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"[main] SUMMARY {protocol.task} | {protocol.agent}/{protocol.preset} | "
           f"{format_duration(summary['wall_s'])} | {summary['train_env_steps']} train env steps, "
           f"{summary['train_episodes']} train episodes | eval success over the last "
-          f"{summary['last_n_episodes']}: {summary['success_last_n']:.2f} (target 0.80) | "
+          f"{summary['last_n_episodes']}: {summary['success_last_n']:.2f} (target 0.80; BC "
+          f"floor {bc_floor(protocol.task, protocol.demo_noise)}) | "
           f"{evaluate.format_ratio(summary)}", flush=True)
     return 1 if summary["failed_node"] and not summary["interrupted"] else 0
 

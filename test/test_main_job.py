@@ -1,0 +1,44 @@
+"""The main job's defaults: its task, the settings it runs that task with, and the BC floor it
+prints beside the result (the 20-minute job itself is measured by hand: docs/results.md)."""
+
+import argparse
+import json
+from pathlib import Path
+
+from myoe_lab import evaluate, main_job
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def parse(*argv: str) -> evaluate.Protocol:
+    parser = argparse.ArgumentParser()
+    evaluate.add_arguments(parser, main_job.MAIN_DEFAULTS)
+    return evaluate.protocol_from_args(main_job.with_task_settings(parser.parse_args(argv)))
+
+
+def test_the_default_task_runs_with_its_settings():
+    protocol = parse()
+    assert protocol.task == "handle-pull-v3"
+    overrides = json.loads(protocol.config_overrides)
+    assert overrides["runtime.pretrain_updates"] == 1200
+    assert overrides["ssm.preference_core"] == "separate"
+    assert overrides == main_job.TASK_SETTINGS["handle-pull-v3"]
+
+
+def test_another_task_runs_with_the_agent_defaults():
+    assert json.loads(parse("--task", "button-press-v3").config_overrides) == {}
+
+
+def test_given_overrides_replace_the_task_settings():
+    given = json.dumps({"runtime.pretrain_updates": 10})
+    assert parse("--config-overrides", given).config_overrides == given
+
+
+def test_the_bc_floor_comes_from_the_bc_floor_table(tmp_path):
+    table = ROOT / "docs" / "bc_floor.csv"
+    floor = main_job.bc_floor("handle-pull-v3", 0.0, str(table))
+    mean = float(floor.split(" ± ")[0])
+    assert 0.0 <= mean < 0.8  # a task BC does not solve: the point of the main job
+    assert main_job.bc_floor("button-press-v3", 0.0, str(table)).startswith("1.00")
+    assert "not measured" in main_job.bc_floor("no-such-task-v3", 0.0, str(table))
+    assert "not found" in main_job.bc_floor("handle-pull-v3", 0.0, str(tmp_path / "x.csv"))
