@@ -75,6 +75,14 @@ def test_evaluate_command_line_gives_back_the_same_protocol(tmp_path):
     assert evaluate.protocol_from_args(parser.parse_args(argv[3:])) == protocol
 
 
+def test_config_overrides_may_be_a_mapping(tmp_path):
+    overrides = {"runtime.pretrain_updates": 1200, "ssm.preference_core": "separate"}
+    grid = sweep.grid_from_dict({**GRID, "protocol": {**GRID["protocol"],
+                                                      "config_overrides": overrides}})
+    protocol = grid.protocol_for(grid.cells()[0], tmp_path)
+    assert json.loads(protocol.config_overrides) == overrides
+
+
 def test_resume_skips_done_cells_and_reruns_bad_ones(tmp_path):
     grid = sweep.grid_from_dict(GRID)
     fake = FakeEvaluate(fail={("reach-v3", 1)})

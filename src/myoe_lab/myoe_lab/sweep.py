@@ -14,12 +14,13 @@ ROS_DOMAIN_ID of its own, so its graphs never meet another one on this machine (
 start if nodes are already running there, naming them), and gives its nodes one torch thread
 each unless told otherwise (--torch-threads). The runs, and their nodes, die with the sweep.
 
-A grid YAML (a path or a file in myoe_agent's config/):
+A grid YAML (a path or a file in myoe_lab's config/); `config_overrides` may be a mapping:
 
   name: metaworld
   agents: [myoe, dreamer_bc, mbc, ppo_bc]
   seeds: [0, 1]
-  protocol: {robot: metaworld, preset: cpu, env_steps: 15000, minutes: 5, last_n: 20}
+  protocol: {robot: metaworld, preset: cpu, env_steps: 15000, minutes: 5, last_n: 20,
+             config_overrides: {runtime.pretrain_updates: 1200}}
   tasks:
     - drawer-close-v3
     - {task: reach-v3, demo_noise: 0.3}
@@ -112,6 +113,8 @@ class Grid:
         defaults = Protocol(env_steps=1)
         values = {}
         for key, value in self.protocol.items():
+            if key == "config_overrides" and isinstance(value, dict):
+                value = json.dumps(value, sort_keys=True)  # the JSON the graph's nodes read
             kind = type(getattr(defaults, key))
             try:
                 values[key] = tuple(value) if kind is tuple else kind(value)
