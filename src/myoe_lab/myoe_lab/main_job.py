@@ -6,8 +6,9 @@
 
 handle-pull-v3 is a task that behaviour cloning of the five demos does not solve (its BC floor,
 docs/bc_floor.md, is 0.47), so the job shows what MYOE is for. Its task settings (TASK_SETTINGS)
-are the ones the ablation found to matter there (docs/results.md): 1,200 pretraining updates,
-two-hot value and reward heads with the replay value loss, the preference prior on its own core.
+are those of the best in-process ablation cells there (docs/results.md): 1,200 pretraining
+updates (most of the gain), two-hot value and reward heads with the replay value loss, the
+preference prior on its own core (level with the shared one over three cells).
 Any other task runs with the agent's defaults; --config-overrides replaces the task settings.
 
 The evaluation protocol (myoe_lab/evaluate.py) with a wall-clock budget: it prepares the five
