@@ -1,6 +1,6 @@
 # The 100,000-step table of issue 13: the seven rows of sweep_metaworld.yaml, MYOE against
 # Drm-BC and MBC (PPO-BC where time allows: --agents), 2 seeds, every agent with the same demo
-# bootstrap and the options the 40,000-step ablation found to matter for MYOE (the main job's
+# bootstrap and the settings of the best 40,000-step ablation cells for MYOE (the main job's
 # settings for handle-pull-v3; options an agent does not have are ignored by it).
 #   ./myoe run myoe_lab sweep --config sweep_metaworld_100k.yaml --dry-run   # cells, estimate
 #   ./myoe run myoe_lab sweep --config sweep_metaworld_100k.yaml --root docs/results  # resumable
