@@ -13,6 +13,8 @@ find_package(sensor_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Observation.msg"
   "msg/Action.msg"
+  "msg/ObservationBatch.msg"
+  "msg/ActionBatch.msg"
   "msg/NamedTensor.msg"
   "msg/TensorBatch.msg"
   "msg/EpisodeChunk.msg"

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from myoe_msgs.msg import Action, Observation
+from myoe_msgs.msg import Action, ActionBatch, Observation, ObservationBatch
 from myoe_msgs.msg import RobotSpec as RobotSpecMsg
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
@@ -117,6 +117,27 @@ def action_to_array(msg: Action, action_dim: int) -> np.ndarray:
     if not np.isfinite(values).all():
         raise ConversionError(f"action has non-finite values: {values.tolist()}")
     return values
+
+
+# --- batches of N environments (a sim bridge with num_envs > 1) ------------------------------
+
+def observation_batch_to_rows(msg: ObservationBatch) -> tuple[list[dict[str, np.ndarray]],
+                                                             list[int], list[int]]:
+    """The batch's observations as episode rows, with their episode ids and steps."""
+    rows = [observation_to_arrays(obs) for obs in msg.observations]
+    return (rows, [int(o.episode_id) for o in msg.observations],
+            [int(o.step) for o in msg.observations])
+
+
+def make_action_batch(actions: np.ndarray, *, episode_ids: list[int], steps: list[int],
+                      stamp: Time, policy_version: int = 0) -> ActionBatch:
+    """One Action per row of `actions` [N, action_dim], answering (episode_ids[i], steps[i])."""
+    msg = ActionBatch()
+    msg.header.stamp = stamp
+    msg.actions = [make_action(values, episode_id=episode_id, step=step, stamp=stamp,
+                               policy_version=policy_version)
+                   for values, episode_id, step in zip(actions, episode_ids, steps)]
+    return msg
 
 
 # --- spec ------------------------------------------------------------------------------------

@@ -32,7 +32,9 @@ def declare(node: Node, name: str, default: Any, description: str, read_only: bo
 
 class SpecWaiter:
     """Asks a robot's get_spec until it answers, then calls `on_spec(spec)` once, without
-    blocking the executor (so a robot in the same process can answer)."""
+    blocking the executor (so a robot in the same process can answer). `num_envs` is then the
+    robot's answer too: how many environments it steps at once (1 but for a batched sim
+    bridge)."""
 
     def __init__(self, node: Node, service: str, on_spec: Callable[[RobotSpec], None],
                  period: float = 0.2, callback_group=None) -> None:
@@ -41,6 +43,7 @@ class SpecWaiter:
         self.future = None
         self.waited = 0.0
         self.period = period
+        self.num_envs = 1
         self.timer = node.create_timer(period, self._poll, callback_group=callback_group)
 
     def _poll(self) -> None:
@@ -57,4 +60,5 @@ class SpecWaiter:
     def _answered(self, future) -> None:
         self.timer.cancel()
         self.node.destroy_timer(self.timer)
+        self.num_envs = max(1, int(future.result().num_envs))
         self.on_spec(conversions.msg_to_spec(future.result().spec))
