@@ -36,6 +36,25 @@ def test_act_gives_actions_within_bounds_and_eval_is_deterministic(name):
     np.testing.assert_array_equal(a, b)
 
 
+@pytest.mark.parametrize("name", sorted(AGENTS))
+def test_one_pass_acts_each_row_in_its_own_mode(name):
+    """A batch of envs where some evaluate (core.explore): the eval rows are the policy's
+    deterministic actions, the train rows sampled, all in one agent.act."""
+    agent = make_agent(name)
+    obs = observation(batch=4)
+    for key, value in obs.items():  # four copies of one observation
+        obs[key] = np.repeat(value[:1], 4, axis=0)
+    deterministic, _ = agent.act(obs, None, "eval")
+    mixed, _ = agent.act(obs, None, ["eval", "train", "eval", "train"])
+    np.testing.assert_allclose(mixed[[0, 2]], deterministic[[0, 2]], rtol=1e-6, atol=1e-6)
+    if name != "mbc_vae":  # the VAE acts on its decoder's mode in either mode
+        assert not np.allclose(mixed[1], deterministic[1]), "a train row samples"
+    with pytest.raises(ValueError, match="2 modes for a batch of 4"):
+        agent.act(obs, None, ["eval", "train"])
+    with pytest.raises(ValueError, match="mode must be"):
+        agent.act(obs, None, ["eval", "explore", "eval", "eval"])
+
+
 @pytest.mark.parametrize("recipe", ["bootstrap", "paper"])
 @pytest.mark.parametrize("name", sorted(AGENTS))
 def test_train_runs_one_update_and_returns_finite_metrics(name, recipe):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -21,6 +21,7 @@ from myoe_agent.core import checkpoint as ckpt
 from myoe_agent.core.bc_model import BCModel
 from myoe_agent.core.config import AgentConfig, config_hash
 from myoe_agent.core.episode import LABEL_KEYS
+from myoe_agent.core.explore import from_modes
 from myoe_agent.core.laifo import LAIfOModel
 from myoe_agent.core.myoe_model import MYOEModel
 from myoe_agent.core.ppo_bc import PPOBCModel
@@ -108,18 +109,21 @@ class Agent:
         return self.model.initial_state(batch_size, self.device)
 
     def act(self, obs: Mapping[str, np.ndarray], state: dict[str, Tensor] | None = None,
-            mode: str = "train") -> tuple[np.ndarray, dict[str, Tensor]]:
+            mode: str | Sequence[str] = "train") -> tuple[np.ndarray, dict[str, Tensor]]:
         """Action [B, action_dim] (float32, within the spec's bounds) for observations with a
-        leading batch dim; train mode samples, eval mode takes the policy's mode."""
-        if mode not in ("train", "eval"):
-            raise ValueError(f"mode must be 'train' or 'eval', got {mode!r}")
+        leading batch dim; train mode samples, eval mode takes the policy's mode. `mode` is one
+        for the batch, or one per row (a batch of environments, some evaluating): still one
+        forward pass (core.explore)."""
+        explore = from_modes(mode if isinstance(mode, str) else tuple(mode), self.device)
         tensors, batch = self._obs_tensors(obs, state is None)
+        if not isinstance(mode, str) and len(mode) != batch:
+            raise ValueError(f"{len(mode)} modes for a batch of {batch}")
         if state is None:
             state = self.initial_state(batch)
         if self.model.training:  # a recursive mode switch costs ~1 ms: only when needed
             self.model.eval()
         with torch.no_grad(), self._autocast(self.config.runtime.act_autocast):
-            action, state = self.model.act(tensors, state, mode == "train", self._act_gen)
+            action, state = self.model.act(tensors, state, explore, self._act_gen)
         action = self._mid + self._half * action.float()
         return action.cpu().numpy().astype(np.float32), state
 

@@ -15,6 +15,7 @@ from torch import nn
 from myoe_agent.core.config import AgentConfig
 from myoe_agent.core.distributions import BoundedNormal, Gaussian, normal
 from myoe_agent.core.encoder import ObservationEncoder
+from myoe_agent.core.explore import Explore, any_row, draw
 from myoe_agent.core.networks import MLP
 from myoe_robot_interface.spec import RobotSpec
 
@@ -69,7 +70,7 @@ class BCModel(nn.Module):
         flat = {k: obs[k].reshape(-1, *obs[k].shape[len(lead):]) for k in self.obs_keys}
         return self.encoder(flat).reshape(*lead, -1)
 
-    def act(self, obs: dict[str, Tensor], state: dict[str, Tensor], explore: bool,
+    def act(self, obs: dict[str, Tensor], state: dict[str, Tensor], explore: Explore,
             generator: torch.Generator | None) -> tuple[Tensor, dict[str, Tensor]]:
         feat = self._embed(obs)
         if self.kind == "rnn":
@@ -78,13 +79,13 @@ class BCModel(nn.Module):
             feat = state["deter"]
         if self.kind == "vae":
             z = torch.zeros(feat.shape[0], self.cfg.bc.latent, device=feat.device)
-            if explore:
-                z = normal(z.shape, generator, feat)
+            if any_row(explore):
+                z = draw(explore, lambda: normal(z.shape, generator, feat), lambda: z)
             feat = torch.cat([feat, z], -1)
         dist = self._dist(feat)
         if self.kind == "vae":
             return dist.mode().clamp(-1.0, 1.0), state
-        action = dist.sample(generator) if explore else dist.mode()
+        action = draw(explore, lambda: dist.sample(generator), dist.mode)
         return action.clamp(-1.0, 1.0), state
 
     def losses(self, batch: dict[str, Tensor], generator: torch.Generator | None,

@@ -12,6 +12,7 @@ from torch import nn
 
 from myoe_agent.core.actor_critic import ActorCritic
 from myoe_agent.core.config import AgentConfig
+from myoe_agent.core.explore import Explore, draw
 from myoe_agent.core.imagination import imagine
 from myoe_agent.core.qmop_ssm import State
 from myoe_agent.core.world_model import WorldModel
@@ -58,7 +59,7 @@ class MYOEModel(nn.Module):
         state["action"] = torch.zeros(batch, self.action_dim, device=device)
         return state
 
-    def act(self, obs: dict[str, Tensor], state: State, explore: bool,
+    def act(self, obs: dict[str, Tensor], state: State, explore: Explore,
             generator: torch.Generator | None) -> tuple[Tensor, State]:
         """The posterior after this observation and the policy's action in [-1, 1]."""
         embed, query = self.wm.embed(obs)
@@ -66,7 +67,7 @@ class MYOEModel(nn.Module):
         new = self.wm.ssm.observe_step(prev, state["action"], embed, query, obs["is_first"],
                                        generator, sample=explore)
         dist = self.ac.dist(self.wm.policy_features(new, obs))
-        action = (dist.sample(generator) if explore else dist.mode()).clamp(-1.0, 1.0)
+        action = draw(explore, lambda: dist.sample(generator), dist.mode).clamp(-1.0, 1.0)
         new["action"] = action
         return action, new
 

@@ -56,6 +56,7 @@ from torch import nn
 from myoe_agent.core.config import AgentConfig
 from myoe_agent.core.distributions import BoundedNormal
 from myoe_agent.core.encoder import ObservationEncoder
+from myoe_agent.core.explore import Explore, draw
 from myoe_agent.core.networks import MLP
 from myoe_agent.core.returns import gae
 from myoe_robot_interface.spec import RobotSpec
@@ -162,10 +163,10 @@ class PPOBCModel(nn.Module):
     def initial_state(self, batch: int, device: torch.device | str) -> dict[str, Tensor]:
         return {"deter": torch.zeros(batch, 0, device=device)}  # feed-forward: no memory
 
-    def act(self, obs: dict[str, Tensor], state: dict[str, Tensor], explore: bool,
+    def act(self, obs: dict[str, Tensor], state: dict[str, Tensor], explore: Explore,
             generator: torch.Generator | None) -> tuple[Tensor, dict[str, Tensor]]:
         dist = self.dist(self.policy(self.embed(self.actor_encoder, obs)))
-        action = dist.sample(generator) if explore else dist.mode()
+        action = draw(explore, lambda: dist.sample(generator), dist.mode)
         return action.clamp(-1.0, 1.0), state
 
     def losses(self, batch: dict[str, Tensor], generator: torch.Generator | None,

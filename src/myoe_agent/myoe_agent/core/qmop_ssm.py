@@ -23,6 +23,8 @@ from torch import nn
 
 from myoe_agent.core.config import SSMConfig
 from myoe_agent.core.distributions import LatentSpace, softmax
+from myoe_agent.core.explore import Explore
+from myoe_agent.core.explore import draw as draw_rows
 from myoe_agent.core.networks import MLP, FusedGRU, GRUCore, SplitMLP
 
 Tensor = torch.Tensor
@@ -134,10 +136,13 @@ class QMoPSSM(nn.Module):
 
     def observe_step(self, state: State, action: Tensor, embed: Tensor, query: Tensor,
                      is_first: Tensor, generator: torch.Generator | None,
-                     sample: bool = True) -> State:
+                     sample: Explore = True) -> State:
         """One filtering step for acting: the posterior state after observation t (sampled,
-        or the posteriors' modes when `sample` is false: deterministic evaluation)."""
-        draw = (lambda raw: self._sample(raw, generator)) if sample else self._mode
+        or the posteriors' modes when `sample` is false: deterministic evaluation; a bool per
+        row for a batch of environments in different modes, core.explore)."""
+        def draw(raw: Tensor) -> Tensor:
+            return draw_rows(sample, lambda: self._sample(raw, generator),
+                             lambda: self._mode(raw))
         keep = (~is_first).to(action.dtype).unsqueeze(-1)
         state = {k: v * keep for k, v in state.items()}
         deter = self.core(state["deter"], state["stoch"], action * keep)
