@@ -240,3 +240,133 @@ def test_the_stop_waits_for_the_last_inserts_or_the_deadline(closing):
     assert late.may_finish() and late_log.said("error", "1 inserts unanswered after 10 s")
     late.insert_answered(None)
     assert late.counts["chunks_failed"] == 1
+
+
+# --- a robot with N envs (core.env_slot, ActorLoop.observe_batch) ----------------------------
+
+class FakeBatchAgent(FakeAgent):
+    """Acts on N rows at once; records each call's modes (one per row) and states seen."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.calls: list[list[str]] = []
+        self.rows: list[np.ndarray] = []
+
+    def act(self, batch, state, mode):
+        n = len(batch["state"])
+        assert batch["state"].shape == (n, 3) and batch["is_first"].shape == (n,)
+        self.calls.append(list(mode))
+        self.rows.append(batch["state"].copy())
+        return batch["state"][:, :2] * 0.1, None
+
+
+def batch_row(env: int, t: int, last: bool = False) -> dict[str, np.ndarray]:
+    """Env `env`'s observation t: its state says which env and step it is."""
+    return dict(row(t, last), state=np.array([env, t, 0.0], np.float32))
+
+
+class Envs:
+    """N fake envs stepped together, env i with episodes of lengths[i] actions, restarted on
+    their own (new ids from one counter), as a batched sim bridge does."""
+
+    def __init__(self, lengths: list[int]) -> None:
+        self.lengths = lengths
+        self.next_id = 0
+        self.ids = [self._new_id() for _ in lengths]
+        self.t = [0] * len(lengths)
+
+    def _new_id(self) -> int:
+        self.next_id += 1
+        return self.next_id
+
+    def rows(self):
+        return ([batch_row(i, t, t == n) for i, (t, n) in enumerate(zip(self.t, self.lengths))],
+                list(self.ids), list(self.t))
+
+    def advance(self) -> None:
+        for i, n in enumerate(self.lengths):
+            if self.t[i] == n:
+                self.ids[i], self.t[i] = self._new_id(), 0
+            else:
+                self.t[i] += 1
+
+
+def make_batch_loop(num_envs: int, **settings):
+    agent, log, clock = FakeBatchAgent(), Log(), Clock()
+    settings.setdefault("wait_for_weights", False)
+    loop = ActorLoop(agent, SPEC, ActorSettings(**settings), log, clock, num_envs=num_envs)
+    return loop, agent, log
+
+
+def run_batches(loop, envs: Envs, batches: int):
+    outs = []
+    for _ in range(batches):
+        rows, ids, steps = envs.rows()
+        outs.append(loop.observe_batch(rows, ids, steps))
+        envs.advance()
+    return outs
+
+
+def test_each_env_collects_its_own_episodes_with_its_own_ids(closing):
+    loop, agent, _ = make_batch_loop(2)
+    closing(loop)
+    envs = Envs([4, 2])  # env 1's episodes end twice as often; it restarts on its own
+    outs = run_batches(loop, envs, 10)
+    assert all(o is not None and o.actions.shape == (2, 2) for o in outs)
+    assert len(agent.calls) == 10, "one forward pass per batch of 2"
+    chunks = [c for o in outs for c in o.chunks]
+    ended = [e for o in outs for e in o.ended]
+    # env 0: episodes 1 and 4 (5 rows each); env 1: 2, 3, 5 (3 rows each); ids never repeat
+    assert sorted((c.episode_id, len(c.columns["reward"])) for c in chunks) == [
+        (1, 5), (2, 3), (3, 3), (4, 5), (5, 3)]
+    for chunk in chunks:  # the rows of one env only, in order, with its own actions
+        env = 0 if chunk.episode_id in (1, 4) else 1
+        np.testing.assert_array_equal(chunk.columns["state"][:, 0], env)
+        np.testing.assert_array_equal(chunk.columns["state"][:, 1],
+                                      np.arange(len(chunk.columns["reward"])))
+        np.testing.assert_allclose(chunk.columns["action"][:-1, 0], 0.1 * env)
+        np.testing.assert_array_equal(chunk.columns["action"][-1], [0.0, 0.0])
+        assert chunk.final and chunk.index == 0 and chunk.mode == "train"
+    assert [(e.episode_id, e.length) for e in ended] == [(2, 2), (1, 4), (3, 2), (5, 2), (4, 4)]
+    assert loop.counts["train_episodes"] == 5 and loop.counts["chunks_sent"] == 5
+    assert loop.counts["env_steps"] == 20 - 6  # every row but the 6 first rows
+
+
+def test_eval_flags_are_per_env_and_one_pass_acts_in_both_modes(closing):
+    loop, agent, _ = make_batch_loop(2, eval_interval=1, eval_episodes=1)
+    closing(loop)
+    envs = Envs([4, 2])
+    outs = run_batches(loop, envs, 10)
+    ended = [(e.episode_id, e.mode) for o in outs for e in o.ended]
+    # each train episode that ends owes one eval episode: the next to start, in whichever env
+    # (env 1's first, 2, makes env 1's next, 3, an eval one; env 0's 1 makes its own next, 4)
+    assert ended == [(2, "train"), (1, "train"), (3, "eval"), (5, "train"), (4, "eval")]
+    assert agent.calls[0] == ["train", "train"]
+    assert agent.calls[3] == ["train", "eval"], "the rows of one pass in their own modes"
+    assert agent.calls[6] == ["eval", "train"]
+    assert {c.episode_id for o in outs for c in o.chunks} == {1, 2, 5}  # no eval episode
+    assert loop.counts["eval_episodes"] == 2
+
+
+def test_set_mode_changes_the_running_episodes_of_every_env(closing):
+    loop, agent, _ = make_batch_loop(3)
+    closing(loop)
+    envs = Envs([3, 3, 3])
+    run_batches(loop, envs, 2)
+    assert loop.set_mode("eval")[0]
+    run_batches(loop, envs, 2)
+    assert agent.calls[:2] == [["train"] * 3] * 2 and agent.calls[2:] == [["eval"] * 3] * 2
+
+
+def test_a_wrong_batch_or_a_row_out_of_order_is_refused_and_a_repeat_ignored(closing):
+    loop, _, log = make_batch_loop(2)
+    closing(loop)
+    assert loop.observe_batch([batch_row(0, 0)], [1], [0]) is None
+    assert log.said("error", "a batch of 1 observations for 2 envs")
+    assert loop.observe_batch([batch_row(0, 0), batch_row(1, 3)], [1, 2], [0, 3]) is None
+    assert loop.counts["bad_observations"] == 2
+    envs = Envs([1, 3])
+    run_batches(loop, envs, 2)  # env 0's episode 1 has ended
+    rows = [batch_row(0, 1, last=True), batch_row(1, 2, last=True)]  # a reset mid-episode
+    out = loop.observe_batch(rows, [1, 2], [1, 2])
+    assert [e.episode_id for e in out.ended] == [2] and loop.counts["train_episodes"] == 2

@@ -9,6 +9,13 @@ episode's last observation ends it: it is counted as a train or an eval episode,
 schedule moves on (after every `eval_interval` train episodes, `eval_episodes` deterministic
 ones).
 
+A robot that steps N environments at once (num_envs > 1, a batched sim bridge) goes through
+`observe_batch()`: one row per env, one `agent.act` on the N rows (each env in the mode of its
+own episode, core.env_slot), N actions back. Each env has its own episode buffer and id; an env
+whose episode ends is counted and its episode handed over on its own while the others go on,
+and it starts its next episode (the robot resets it) with the mode the schedule gives then: a
+round of `eval_episodes` is the next that many episodes to start, in whichever envs.
+
 Between episodes the node asks `next_episode()`: False once `max_episodes` are done, after which
 `may_finish()` says when every insert has been answered, or STOP_WAIT_S have passed. A reset the
 robot refuses or fails is tried again `reset_retries` times (`reset_answered()`), then the run
@@ -19,11 +26,12 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
+from myoe_agent.core.env_slot import EnvSlot
 from myoe_agent.core.episode import EpisodeError
 from myoe_agent.core.episode_buffer import EpisodeBuffer
 from myoe_agent.core.settings import setting
@@ -104,6 +112,16 @@ class EpisodeEnd:
 
 
 @dataclasses.dataclass
+class BatchOut:
+    """What the node sends for one batch of N observations: N actions (the row of an env whose
+    episode just ended is not applied by the robot), the chunks and the episodes that ended."""
+
+    actions: np.ndarray
+    chunks: list[ChunkOut] = dataclasses.field(default_factory=list)
+    ended: list[EpisodeEnd] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
 class StepOut:
     """What the node sends for one observation."""
 
@@ -116,15 +134,17 @@ class ActorLoop:
     """One actor's state for one robot; see the module docstring."""
 
     def __init__(self, agent: Any, spec: RobotSpec, settings: ActorSettings, log: Any,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, num_envs: int = 1) -> None:
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
         self.agent, self.spec, self.settings, self.log = agent, spec, settings, log
         self.clock = clock
         self.mode = settings.mode
         self.counts = dict.fromkeys(COUNT_KEYS, 0)
-        self.buffer = EpisodeBuffer(spec, settings.chunk_length)
+        self.slots = [EnvSlot(EpisodeBuffer(spec, settings.chunk_length), mode=self.mode)
+                      for _ in range(num_envs)]
         self.weights = WeightSwap(agent, self.counts, log)
-        self.state = None  # the agent's recurrent state
-        self.episode_id = 0
+        self.state = None  # the agent's recurrent state (one row per env)
         self.inserts_in_flight = 0
         self.failure = ""  # why the run ended early ('': it did not)
         self.stop_deadline: float | None = None  # set once max_episodes are done
@@ -132,12 +152,17 @@ class ActorLoop:
         self._reset_failures = 0
         self._told_waiting = -float("inf")
 
+    num_envs = property(lambda self: len(self.slots))
+    buffer = property(lambda self: self.slots[0].buffer)  # of a robot with one env
+    episode_id = property(lambda self: self.slots[0].episode_id)
+
     @property
     def policy_version(self) -> int:
         return self.weights.version
 
     @property
     def current_mode(self) -> str:
+        """The mode the next episode starts in."""
         return "eval" if self._eval_left > 0 or self.mode == "eval" else "train"
 
     @property
@@ -192,51 +217,107 @@ class ActorLoop:
 
     def observe(self, row: Mapping[str, np.ndarray], episode_id: int,
                 step: int) -> StepOut | None:
-        """One observation row (core.episode columns): the action and chunks to send, or None
-        when the row is refused."""
-        try:
-            self.buffer.add_observation(row)
-        except EpisodeError as err:
-            self.bad_observation(episode_id, step, err)
+        """One observation row (core.episode columns) of a robot with one env: the action and
+        chunks to send, or None when the row is refused."""
+        slot = self.slots[0]
+        if not self._add(slot, row, episode_id, step):
             return None
         if row["is_first"]:
-            self.episode_id, self.state = episode_id, None
-        else:
-            self.counts["env_steps"] += 1
+            self.state = None
         if row["is_last"]:
-            return self._finish_episode()
+            return self._finish_episode(slot)
         self.weights.apply()
         batch = {k: np.asarray(v)[None] for k, v in row.items()
                  if k in self.spec.observation_shapes()}
         batch["is_first"] = np.array([bool(row["is_first"])])
-        action, self.state = self.agent.act(batch, self.state, self.current_mode)
-        self.buffer.add_action(action[0])
-        return StepOut(action=action[0], chunks=self._ready_chunks(self.current_mode))
+        action, self.state = self.agent.act(batch, self.state, slot.mode)
+        slot.buffer.add_action(action[0])
+        return StepOut(action=action[0], chunks=self._ready_chunks(slot))
 
-    def _finish_episode(self) -> StepOut:
-        mode = self.current_mode
-        self.counts[f"{mode}_episodes"] += 1
-        chunks = self._ready_chunks(mode)
-        ended = EpisodeEnd(
-            episode_id=self.episode_id, mode=mode, train_episodes=self.counts["train_episodes"],
-            eval_episodes=self.counts["eval_episodes"], env_steps=self.counts["env_steps"],
-            episode_return=self.buffer.episode_return, success=self.buffer.succeeded,
-            length=self.buffer.length - 1, policy_version=self.policy_version)
-        interval = self.settings.eval_interval
-        if mode == "eval" and self._eval_left > 0:
+    def observe_batch(self, rows: Sequence[Mapping[str, np.ndarray]],
+                      episode_ids: Sequence[int], steps: Sequence[int]) -> BatchOut | None:
+        """One observation row per env (env i's at index i): the N actions of one forward
+        pass, the chunks ready and the episodes that ended; None when the batch is refused
+        (a wrong number of rows, or a row its env's episode cannot take). An env's last row
+        sent again (a reset in the middle repeats it for an env whose episode had just ended)
+        changes nothing."""
+        if not len(rows) == len(episode_ids) == len(steps) == self.num_envs:
+            self.bad_observation(episode_ids[0] if len(episode_ids) else 0,
+                                 steps[0] if len(steps) else 0,
+                                 EpisodeError(f"a batch of {len(rows)} observations for "
+                                              f"{self.num_envs} envs"))
+            return None
+        repeat = [bool(r["is_last"]) and not r["is_first"] and not s.buffer.active
+                  and i == s.episode_id for s, r, i in zip(self.slots, rows, episode_ids)]
+        for slot, row, episode_id, step, again in zip(self.slots, rows, episode_ids, steps,
+                                                      repeat):
+            if not again and not self._add(slot, row, episode_id, step):
+                return None
+        self.weights.apply()
+        batch = {k: np.stack([np.asarray(r[k]) for r in rows])
+                 for k in self.spec.observation_shapes()}
+        batch["is_first"] = np.array([bool(r["is_first"]) for r in rows])
+        actions, self.state = self.agent.act(batch, self.state, [s.mode for s in self.slots])
+        out = BatchOut(actions=actions)
+        for slot, row, action, again in zip(self.slots, rows, actions, repeat):
+            if again:  # the last observation of an episode already ended, sent again
+                continue
+            if row["is_last"]:
+                step_out = self._finish_episode(slot)
+                out.chunks += step_out.chunks
+                out.ended.append(step_out.ended)
+            else:
+                slot.buffer.add_action(action)
+                out.chunks += self._ready_chunks(slot)
+        return out
+
+    def _add(self, slot: EnvSlot, row: Mapping[str, np.ndarray], episode_id: int,
+             step: int) -> bool:
+        """Add one observation row to its env's episode (a first row starts the episode in the
+        schedule's mode); False, counted, when the episode cannot take it."""
+        try:
+            slot.buffer.add_observation(row)
+        except EpisodeError as err:
+            self.bad_observation(episode_id, step, err)
+            return False
+        if row["is_first"]:
+            slot.start(episode_id, self._start_mode())
+        else:
+            self.counts["env_steps"] += 1
+        return True
+
+    def _start_mode(self) -> str:
+        """The mode of an episode that starts now (and the round moves on)."""
+        if self.mode == "eval":
+            return "eval"
+        if self._eval_left > 0:
             self._eval_left -= 1
-        elif mode == "train" and interval and self.counts["train_episodes"] % interval == 0:
-            self._eval_left = self.settings.eval_episodes
+            return "eval"
+        return "train"
+
+    def _finish_episode(self, slot: EnvSlot) -> StepOut:
+        mode = slot.mode
+        self.counts[f"{mode}_episodes"] += 1
+        chunks = self._ready_chunks(slot)
+        ended = EpisodeEnd(
+            episode_id=slot.episode_id, mode=mode, train_episodes=self.counts["train_episodes"],
+            eval_episodes=self.counts["eval_episodes"], env_steps=self.counts["env_steps"],
+            episode_return=slot.buffer.episode_return, success=slot.buffer.succeeded,
+            length=slot.buffer.length - 1, policy_version=self.policy_version)
+        interval = self.settings.eval_interval
+        if mode == "train" and interval and self.counts["train_episodes"] % interval == 0:
+            self._eval_left += self.settings.eval_episodes
         return StepOut(chunks=chunks, ended=ended)
 
-    def _ready_chunks(self, mode: str) -> list[ChunkOut]:
-        """The chunks ready now (taken from the buffer; eval ones dropped unless stored)."""
+    def _ready_chunks(self, slot: EnvSlot) -> list[ChunkOut]:
+        """The chunks ready now (taken from the env's buffer; eval ones dropped unless
+        stored)."""
         out = []
-        while self.buffer.chunk_ready():
-            columns, index, final = self.buffer.take_chunk()
-            if mode == "eval" and not self.settings.store_eval_episodes:
+        while slot.buffer.chunk_ready():
+            columns, index, final = slot.buffer.take_chunk()
+            if slot.mode == "eval" and not self.settings.store_eval_episodes:
                 continue
-            out.append(ChunkOut(columns, self.episode_id, index, final, mode))
+            out.append(ChunkOut(columns, slot.episode_id, index, final, slot.mode))
             self.inserts_in_flight += 1
             self.counts["chunks_sent"] += 1
         return out
@@ -268,6 +349,8 @@ class ActorLoop:
         if mode not in MODES:
             return False, f"mode must be one of {MODES}"
         self.mode, self._eval_left = mode, 0
+        for slot in self.slots:  # the episodes running now go on in this mode
+            slot.mode = mode
         return True, f"mode is {mode}"
 
     def stats(self) -> dict[str, float]:
