@@ -1,0 +1,115 @@
+"""A sim bridge with num_envs N > 1: the env batch without ROS (ids unique across the envs,
+seeds of their own, an env that ends restarts on its own while the others step, a reset in the
+middle), and the node over real DDS (ObservationBatch/ActionBatch, get_spec's num_envs, stale
+and bad batches); with N = 1 the node has the robot interface's topics only."""
+
+import numpy as np
+from myoe_msgs.msg import ActionBatch, ObservationBatch
+from myoe_msgs.srv import GetSpec, Reset, Stats
+from rclpy.parameter import Parameter
+
+from myoe_robot_interface import conversions, qos
+from myoe_sim_bridge.env_batch import EnvBatch
+from myoe_sim_bridge.envs.registry import make_env
+from myoe_sim_bridge.sim_bridge_node import SimBridgeNode
+
+
+def pointmass_batch(n: int, steps: int | list[int]) -> EnvBatch:
+    lengths = steps if isinstance(steps, list) else [steps] * n
+    return EnvBatch([make_env("pointmass", "reach", seed=EnvBatch.env_seed(0, i, n),
+                              max_episode_steps=length) for i, length in enumerate(lengths)])
+
+
+def test_each_env_has_its_own_ids_goals_and_restarts_on_its_own():
+    batch = pointmass_batch(3, [2, 3, 3])
+    first = batch.reset(seed=5)
+    assert batch.keys == [(1, 0), (2, 0), (3, 0)] and all(o["is_first"] for o in first)
+    goals = [tuple(np.round(o["goal"], 6)) for o in first]
+    assert len(set(goals)) == 3, "every env its own seed, so its own goal"
+    again = pointmass_batch(3, [2, 3, 3])
+    assert [tuple(np.round(o["goal"], 6)) for o in again.reset(seed=5)] == goals, "seeded"
+    zero = [np.zeros(batch.spec.action_dim, np.float32)] * 3
+    batch.step(zero)
+    obs, finished = batch.step(zero)
+    assert obs[0]["is_last"] and not obs[1]["is_last"]
+    assert [(f.env, f.episode_id, f.steps) for f in finished] == [(0, 1, 2)]
+    obs, finished = batch.step(zero)  # env 0 restarts (its action ignored), 1 and 2 end
+    assert obs[0]["is_first"] and batch.keys == [(4, 0), (2, 3), (3, 3)]
+    assert [f.episode_id for f in finished] == [2, 3]
+    obs, _ = batch.step(zero)
+    assert batch.keys == [(4, 1), (5, 0), (6, 0)]
+    ends, finished = batch.interrupt()  # a reset in the middle: every episode ends here
+    assert all(o["is_last"] for o in ends) and [f.episode_id for f in finished] == [4, 5, 6]
+    batch.close()
+    again.close()
+
+
+def overrides(**values):
+    return [Parameter(name, value=value) for name, value in values.items()]
+
+
+def start_bridge(ros, **params):
+    values = dict(robot="pointmass", task="reach", max_episode_steps=3)
+    values.update(params)
+    return ros.add(SimBridgeNode(context=ros.context, parameter_overrides=overrides(**values)))
+
+
+def test_a_batched_bridge_steps_its_envs_in_lockstep_over_dds(ros):
+    bridge = start_bridge(ros, num_envs=2)
+    client = ros.node("client")
+    batches: list[ObservationBatch] = []
+    client.create_subscription(ObservationBatch, "observation_batch", batches.append, qos.STEPS)
+    pub = client.create_publisher(ActionBatch, "action_batch", qos.STEPS)
+    spec_answer = ros.call(client.create_client(GetSpec, "get_spec"), GetSpec.Request())
+    assert spec_answer.num_envs == 2 and spec_answer.spec.robot == "pointmass"
+    ros.spin_until(lambda: bridge.pub_batch.get_subscription_count() > 0
+                   and pub.get_subscription_count() > 0, 10, "matching")
+    answer = ros.call(client.create_client(Reset, "reset"), Reset.Request(seed=0))
+    assert answer.success and answer.observation.is_first
+    ros.spin_until(lambda: len(batches) >= 1, 10, "the first batch")
+    ids = [o.episode_id for o in batches[0].observations]
+    assert len(ids) == 2 and len(set(ids)) == 2 and answer.observation.episode_id == ids[0]
+
+    def act(batch, values=(0.0, 0.0), count=None):
+        obs = batch.observations
+        pub.publish(conversions.make_action_batch(
+            np.array([values] * (count or len(obs)), np.float32),
+            episode_ids=[o.episode_id for o in obs], steps=[o.step for o in obs],
+            stamp=client.get_clock().now().to_msg()))
+
+    act(batches[0], count=1)  # one action for two envs: rejected
+    act(batches[0], values=(np.nan, 0.0))  # not finite: rejected
+    stats_client = client.create_client(Stats, "stats")
+
+    def stats():
+        got = ros.call(stats_client, Stats.Request())
+        return dict(zip(got.keys, got.values))
+
+    ros.spin_until(lambda: stats()["rejected_actions"] == 2, 10, "the rejected count")
+    for k in range(4):  # 3 steps end both episodes, the 4th starts the next two
+        act(batches[-1])
+        ros.spin_until(lambda k=k: len(batches) >= k + 2, 10, f"batch {k + 2}")
+    act(batches[1])  # answers an old batch: stale
+    ros.spin_until(lambda: stats()["stale_actions"] == 1, 10, "the stale count")
+    last, nxt = batches[3].observations, batches[4].observations
+    assert all(o.is_last and o.step == 3 for o in last)
+    assert all(o.is_first for o in nxt) and {o.episode_id for o in nxt} == {3, 4}
+    got = stats()
+    assert got["steps"] == 6 and got["episodes"] == 2 and got["num_envs"] == 2
+    assert len(batches) == 5
+
+
+def test_with_one_env_the_bridge_has_the_robot_interfaces_topics_only(ros):
+    bridge = start_bridge(ros)
+
+    def names() -> set[str]:
+        return {name for name, _ in bridge.get_publisher_names_and_types_by_node(
+            "sim_bridge", bridge.get_namespace())} | {
+            name for name, _ in bridge.get_subscriber_names_and_types_by_node(
+                "sim_bridge", bridge.get_namespace())}
+
+    ros.spin_until(lambda: "/observation" in names() and "/action" in names(), 10,
+                   "the bridge's topics")
+    assert not {"/observation_batch", "/action_batch"} & names()
+    answer = ros.call(ros.node("client").create_client(GetSpec, "get_spec"), GetSpec.Request())
+    assert answer.num_envs == 1
