@@ -9,6 +9,8 @@ Interfaces (relative names follow the node's namespace, so one namespace holds o
   cli  get_spec, reset (the robot)                cli  replay/insert (myoe_msgs/InsertChunk)
   srv  actor/set_mode (myoe_msgs/SetMode)         cli  replay/may_insert (myoe_msgs/MayInsert)
   srv  actor/stats (myoe_msgs/Stats)
+A robot whose get_spec says num_envs N > 1 (a batched sim bridge) is answered in batches, one
+forward pass each (nodes/actor_batch.py: observation_batch in, action_batch out).
 
 A lockstep simulation's actor waits before each training reset while the learner lags the
 replay's train ratio (nodes/ratio_hold.py; parameter hold_for_learner); a robot with a control
@@ -32,6 +34,7 @@ from rclpy.task import Future
 from myoe_agent import tensor_conversions
 from myoe_agent.core.actor_loop import ActorLoop, ActorSettings
 from myoe_agent.nodes import agent_setup
+from myoe_agent.nodes.actor_batch import BatchIO
 from myoe_agent.nodes.ratio_hold import RatioHold, check_setting, holds_for_learner
 from myoe_agent.nodes.settings import declare_settings
 from myoe_robot_interface import conversions, params, qos
@@ -58,11 +61,15 @@ class ActorNode(Node):
         """Build the agent for the robot's spec, then open the interfaces and start."""
         self.spec, io = spec, self._io
         self.agent = agent_setup.make_agent(self.agent_params, spec)
-        self.loop = ActorLoop(self.agent, spec, self.settings, self.get_logger())
-        self.pub_action = self.create_publisher(Action, "action", qos.STEPS)
+        n = self.spec_waiter.num_envs
+        self.loop = ActorLoop(self.agent, spec, self.settings, self.get_logger(), num_envs=n)
         self.pub_result = self.create_publisher(EpisodeResult, "episode_result", qos.STEPS)
-        self.sub_obs = self.create_subscription(Observation, "observation", self.on_observation,
-                                                qos.STEPS)
+        if n == 1:
+            self.pub_action = self.create_publisher(Action, "action", qos.STEPS)
+            self.sub_obs = self.create_subscription(Observation, "observation",
+                                                    self.on_observation, qos.STEPS)
+        else:
+            self.batch_io = BatchIO(self)
         self.sub_weights = self.create_subscription(
             PolicyWeights, self.settings.weights_topic, self.loop.weights.offer, qos.LATCHED,
             callback_group=io)
@@ -78,7 +85,7 @@ class ActorNode(Node):
         self.ready = True
         self.get_logger().info(f"actor for {spec.robot}/{spec.task} in {self.settings.mode} "
                                f"mode, agent {self.agent_params['agent']}/"
-                               f"{self.agent_params['preset']}; "
+                               f"{self.agent_params['preset']}, {n} env(s); "
                                f"{'held' if self.hold else 'never held'} by the train ratio")
 
     # what tests and tools read: the loop's counts, version and failure
@@ -95,8 +102,7 @@ class ActorNode(Node):
 
     def request_reset(self, seed: int = -1) -> None:
         if not self.loop.next_episode():
-            self.tmr_stop = self.create_timer(0.05, self.finish_when_delivered,
-                                              callback_group=self._io)
+            self.stop_when_delivered()
         elif self.hold is not None and self.loop.current_mode == "train":
             self.hold.wait_then(lambda: self.call_reset(seed))
         else:
@@ -130,20 +136,28 @@ class ActorNode(Node):
             self.pub_action.publish(conversions.make_action(
                 out.action, episode_id=msg.episode_id, step=msg.step,
                 stamp=self.get_clock().now().to_msg(), policy_version=self.loop.policy_version))
-        for chunk in out.chunks:
+        self.send(out.chunks, [out.ended] if out.ended is not None else [])
+        if out.ended is not None:
+            self.request_reset()
+
+    def send(self, chunks, ended) -> None:
+        """Episode chunks to the replay, episode results to whoever listens."""
+        for chunk in chunks:
             self.cli_insert.call_async(InsertChunk.Request(chunk=tensor_conversions.episode_to_chunk(
                 chunk.columns, source=self._name, episode_id=chunk.episode_id,
                 chunk_index=chunk.index, is_final=chunk.final, mode=chunk.mode,
                 stamp=self.get_clock().now().to_msg()))).add_done_callback(self.on_insert_answer)
-        if out.ended is not None:
-            self.pub_result.publish(EpisodeResult(actor=self._name,
-                                                  **dataclasses.asdict(out.ended)))
-            self.request_reset()
+        for end in ended:
+            self.pub_result.publish(EpisodeResult(actor=self._name, **dataclasses.asdict(end)))
 
     def on_insert_answer(self, future) -> None:
         answer = future.result()
         self.loop.insert_answered(None if answer is None else answer.accepted,
                                   "" if answer is None else answer.message)
+
+    def stop_when_delivered(self) -> None:
+        self.tmr_stop = self.create_timer(0.05, self.finish_when_delivered,
+                                          callback_group=self._io)
 
     def finish_when_delivered(self) -> None:
         """End (max_episodes reached) once the loop says the last inserts are answered."""

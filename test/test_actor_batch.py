@@ -1,0 +1,83 @@
+"""An actor of a batched sim bridge (num_envs 2) over real DDS, with the replay server: the
+replay receives complete episodes with distinct ids from both envs, each with its own goal; the
+actor answers every ObservationBatch with one ActionBatch (one forward pass), and nothing goes
+over the one-env observation/action topics. The actor learns N from the bridge's get_spec."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from myoe_msgs.msg import Action, ActionBatch, Observation, ObservationBatch
+from rclpy.parameter import Parameter
+
+from myoe_agent.nodes.actor import ActorNode
+from myoe_agent.nodes.replay_server import ReplayServerNode
+from myoe_robot_interface import qos
+
+EPISODE_STEPS = 8  # 9 rows an episode
+EPISODES = 6
+
+
+def overrides(**values) -> list[Parameter]:
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+@pytest.mark.timeout(240)
+def test_a_batched_actor_sends_each_envs_episodes_and_one_action_batch_per_step(
+        ros_mt, tmp_path):
+    from myoe_sim_bridge.sim_bridge_node import SimBridgeNode
+
+    ros = ros_mt
+    ros.add(SimBridgeNode(context=ros.context, parameter_overrides=overrides(
+        robot="pointmass", task="reach", seed=1, max_episode_steps=EPISODE_STEPS, num_envs=2)))
+    replay = ros.add(ReplayServerNode(context=ros.context, parameter_overrides=overrides(
+        directory=str(tmp_path / "replay"), samples_per_insert=0.0)))
+    ros.spin_until(lambda: replay.service is not None, 30, "the replay server's spec")
+    inserted = []
+    insert = replay.service.insert
+
+    def recording_insert(chunk):
+        result = insert(chunk)
+        inserted.append((chunk, result.accepted))
+        return result
+
+    replay.service.insert = recording_insert
+    watcher = ros.node("watcher")
+    seen: dict[str, list] = {"observation_batch": [], "action_batch": [], "observation": [],
+                             "action": []}
+    for topic, kind in (("observation_batch", ObservationBatch), ("action_batch", ActionBatch),
+                        ("observation", Observation), ("action", Action)):
+        watcher.create_subscription(kind, topic, seen[topic].append, qos.STEPS)
+    actor = ros.add(ActorNode(context=ros.context, parameter_overrides=overrides(
+        preset="tiny", wait_for_weights=False, hold_for_learner="false",
+        max_episodes=EPISODES)))
+    ros.spin_until(lambda: actor.finished.done(), 180, f"{EPISODES} episodes of 2 envs")
+    assert actor.finished.result() is True and actor.loop.num_envs == 2
+    ros.spin_until(lambda: len(inserted) >= EPISODES, 10, "the inserts")
+
+    episodes = {chunk.episode_id: chunk for chunk, accepted in inserted if accepted}
+    assert len(inserted) == len(episodes) == EPISODES, "every episode once, ids distinct"
+    for chunk in episodes.values():  # complete: first to last, every step answered
+        columns = chunk.columns
+        assert chunk.is_final and chunk.chunk_index == 0
+        assert len(columns["reward"]) == EPISODE_STEPS + 1
+        assert columns["is_first"][0] and columns["is_last"][-1]
+        assert not columns["is_first"][1:].any() and not columns["is_last"][:-1].any()
+        assert len({tuple(g) for g in columns["goal"]}) == 1  # one goal per episode
+    # which env each episode ran in, from the batches the bridge published
+    env_of = {o.episode_id: i for batch in seen["observation_batch"]
+              for i, o in enumerate(batch.observations)}
+    assert {env_of[e] for e in episodes} == {0, 1}, "episodes from both envs"
+    goals = {e: tuple(np.round(c.columns["goal"][0], 6)) for e, c in episodes.items()}
+    assert len(set(goals.values())) == EPISODES, "each episode its own goal"
+
+    # one ActionBatch per ObservationBatch, answering it row by row
+    ros.spin_for(0.5)
+    observed = [[(o.episode_id, o.step) for o in b.observations]
+                for b in seen["observation_batch"]]
+    answered = [[(a.episode_id, a.step) for a in b.actions] for b in seen["action_batch"]]
+    assert all(len(keys) == 2 for keys in observed + answered)
+    assert answered == observed[:len(answered)] and len(observed) - len(answered) <= 1
+    assert not seen["observation"] and not seen["action"]
+    assert actor.counts["env_steps"] >= EPISODES * EPISODE_STEPS
+    assert actor.counts["bad_observations"] == 0
