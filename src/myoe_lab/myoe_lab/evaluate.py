@@ -64,12 +64,15 @@ class Protocol:
     demo_noise: float = 0.0      # std of the noise on the experts' actions (imperfect demos)
     run_dir: str = ""
     config_overrides: str = "{}"  # JSON, given to actor and learner alike
+    num_envs: int = 1            # environments the sim bridge steps at once (batched actor)
 
     def __post_init__(self) -> None:
         if self.env_steps <= 0 and self.minutes <= 0:
             raise ValueError("give a budget: env_steps > 0 and/or minutes > 0")
         if self.eval_interval < 1 or self.eval_episodes < 1:
             raise ValueError("eval_interval and eval_episodes must be at least 1")
+        if self.num_envs < 1:
+            raise ValueError("num_envs must be at least 1")
 
 
 def graph_config(p: Protocol, run_dir: Path, demo_dir: Path) -> dict:
@@ -78,7 +81,7 @@ def graph_config(p: Protocol, run_dir: Path, demo_dir: Path) -> dict:
     if p.cameras:
         robot["cameras"] = list(p.cameras)
     return {
-        "run_dir": str(run_dir), "num_actors": 1,
+        "run_dir": str(run_dir), "num_actors": 1, "num_envs": p.num_envs,
         "agent": {"preset": p.preset, "agent": p.agent, "recipe": p.recipe, "device": p.device,
                   "agent_seed": p.seed, "config_overrides": p.config_overrides},
         "robot": {"package": "myoe_sim_bridge", "executable": "sim_bridge",

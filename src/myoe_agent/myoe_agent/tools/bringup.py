@@ -58,6 +58,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="bringup YAML (path or name in myoe_agent/config)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a key of the YAML, e.g. agent.preset=tiny")
+    parser.add_argument("--num-envs", type=int, help="environments each sim bridge steps at "
+                        "once, acted on in one batch (the YAML's num_envs; default 1)")
     parser.add_argument("--log-dir", help="write each node's output to a file here")
     parser.add_argument("--allow-other-nodes", action="store_true",
                         help="start even if the ROS domain has nodes this bringup did not start "
@@ -67,6 +69,8 @@ def main(argv: list[str] | None = None) -> int:
         config = yaml.safe_load(resolve_config(args.config).read_text())
         for assignment in args.set:
             apply_set(config, assignment)
+        if args.num_envs is not None:
+            config["num_envs"] = args.num_envs
         graph = launch.Graph(config, Path(args.log_dir) if args.log_dir else None,
                              check_domain=not args.allow_other_nodes)
     except launch.GraphConfigError as err:

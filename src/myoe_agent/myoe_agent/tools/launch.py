@@ -4,6 +4,7 @@ A graph description (the bringup YAML, see config/bringup_*.yaml):
 
   run_dir: runs/button-press-v3        # learner checkpoints/metrics, replay storage, logs
   num_actors: 1                        # each actor gets its own robot, in namespace /a<i>
+  num_envs: 1                          # environments each sim bridge steps at once (batched)
   agent: {preset: cpu, agent: myoe}    # given to every actor and the learner alike
   robot: {package: myoe_sim_bridge, executable: sim_bridge, parameters: {...}}
   actor: {parameters: {...}}
@@ -47,7 +48,8 @@ from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
 from myoe_agent.tools.child_process import die_with_parent
 
-SECTIONS = ("run_dir", "num_actors", "agent", "robot", "actor", "replay_server", "learner")
+SECTIONS = ("run_dir", "num_actors", "num_envs", "agent", "robot", "actor", "replay_server",
+            "learner")
 
 
 class GraphConfigError(ValueError):
@@ -127,6 +129,8 @@ class Graph:
             ns = f"/a{i}"
             robot_params = dict(robot["parameters"])
             robot_params["seed"] = int(robot_params.get("seed", 0)) + 1000 * i
+            if c["num_envs"] > 1:  # the actor learns it from the robot's get_spec
+                robot_params["num_envs"] = c["num_envs"]
             nodes.append(self._node(f"a{i}/robot", robot["package"], robot["executable"],
                                     robot_params, ns))
             actor_params = {**agent, **c["actor"]["parameters"]}
@@ -292,8 +296,10 @@ def normalise(config: dict[str, Any]) -> dict[str, Any]:
     c.setdefault("run_dir", "runs/default")
     c.setdefault("num_actors", 1)
     c.setdefault("agent", {})
-    if not isinstance(c["num_actors"], int) or c["num_actors"] < 1:
-        raise GraphConfigError(f"num_actors must be a positive integer, got {c['num_actors']}")
+    c.setdefault("num_envs", 1)
+    for key in ("num_actors", "num_envs"):
+        if not isinstance(c[key], int) or isinstance(c[key], bool) or c[key] < 1:
+            raise GraphConfigError(f"{key} must be a positive integer, got {c[key]!r}")
     for section in ("actor", "replay_server", "learner"):
         c.setdefault(section, {})
         c[section].setdefault("parameters", {})
