@@ -39,6 +39,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, JointState
 
 from myoe_robot_interface import conversions, params, qos
+from myoe_robot_interface.executors import executor_factory
 from myoe_robot_interface.run_node import run_node
 from myoe_sim_bridge.env_batch import EnvBatch
 from myoe_sim_bridge.envs.registry import ROBOT_OPTIONS, make_env
@@ -283,7 +284,8 @@ class SimBridgeNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     # a ValueError: bad parameters (unknown robot, task, camera, option)
-    return run_node(SimBridgeNode, name="sim_bridge", errors=(ValueError,), args=args)
+    return run_node(SimBridgeNode, name="sim_bridge", executor=executor_factory(),
+                    errors=(ValueError,), args=args)
 
 
 if __name__ == "__main__":

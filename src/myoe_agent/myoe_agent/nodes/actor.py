@@ -27,7 +27,6 @@ from myoe_msgs.msg import Action, EpisodeResult, Observation, PolicyWeights
 from myoe_msgs.srv import InsertChunk, Reset, SetMode, Stats
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.duration import Duration
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
@@ -38,6 +37,7 @@ from myoe_agent.nodes.actor_batch import BatchIO
 from myoe_agent.nodes.ratio_hold import RatioHold, check_setting, holds_for_learner
 from myoe_agent.nodes.settings import declare_settings
 from myoe_robot_interface import conversions, params, qos
+from myoe_robot_interface.executors import executor_factory
 from myoe_robot_interface.run_node import run_node
 from myoe_robot_interface.spec import RobotSpec
 
@@ -186,8 +186,9 @@ class ActorNode(Node):
 def main(args=None) -> int:
     # single-threaded on purpose: rclpy's MultiThreadedExecutor re-submits a pending task
     # (every service answer is one) until a worker picks it up, and on 2 busy cores that
-    # spin took the actor from ~200 to ~10 steps/s; weights decode in a thread of their own
-    return run_node(ActorNode, name="actor", executor=SingleThreadedExecutor,
+    # spin took the actor from ~200 to ~10 steps/s; weights decode in a thread of their own.
+    # Which single-threaded one (SingleThreadedExecutor or the EventsExecutor): executors.py
+    return run_node(ActorNode, name="actor", executor=executor_factory(),
                     until=lambda node: node.finished, failure=lambda node: node.failure,
                     args=args)
 
