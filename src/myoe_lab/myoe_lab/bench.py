@@ -4,8 +4,11 @@
 
 Sections, each figure beside the baseline it is a ratio to, measured in the same run:
   1. closed loop: env steps/s through the ROS graph (sim_bridge + actor processes over DDS)
-     against the plain in-process loop with the same policy and simulator (bench_graph);
-  2. actor inference latency p50/p99 per observation, state and 64x64 image (bench_graph);
+     against the plain in-process loop with the same policy and simulator, for N = 1, 2, 4
+     environments per sim bridge acted on in one batch, with the ratios graph / in-process and
+     N / 1 (bench_graph);
+  2. actor inference latency p50/p99 per batch of N = 1, 2, 4 observations, state and 64x64
+     image (bench_graph);
   3. learner updates/s, parameters and peak memory per preset, CPU and (with a GPU) CUDA
      (bench_agent, one subprocess per preset);
   4. replay: insert and sample throughput in-process and over DDS, memory per 1e6 steps
@@ -87,23 +90,20 @@ def header(report: Report, args: argparse.Namespace) -> None:
 def closed_loop(report: Report, args: argparse.Namespace) -> None:
     from myoe_lab import bench_graph
 
-    report.section(f"1. closed loop, preset {args.preset}, eval mode, 1 actor")
-    import torch
+    report.section(f"1. closed loop, preset {args.preset}, eval mode, 1 actor, N envs per "
+                   "sim bridge (one batch message and one forward pass per step of the N)")
 
-    graph = bench_graph.graph_env_steps_per_s(1, args.robot, args.task, args.preset,
-                                              args.seconds, args.episode_steps)
-    torch.set_num_threads(1)  # one process stepping and acting, as bench_graph measures it
-    local_steps = max(500, int(graph.mean * args.seconds))
-    local = bench_graph.inprocess_steps_per_s(args.robot, args.task, args.preset, local_steps,
-                                              args.episode_steps)
-    report.say(f"in-process loop (baseline): {local:8.1f} env steps/s")
-    report.say(f"through the ROS graph:      {graph.text()}   ratio "
-               f"{graph.mean / local:.2f}  (target 0.90)")
+    def load() -> str:
+        return "  [load " + ", ".join(f"{v:.1f}" for v in os.getloadavg()) + "]"
+
+    rates = bench_graph.closed_loop_rows(report.say, args.robot, args.task, args.preset,
+                                         args.seconds, args.episode_steps, (1, 2, 4), load)
     report.flush()
     one = bench_graph.graph_env_steps_per_s(1, args.robot, args.task, args.preset,
                                             args.seconds, args.episode_steps,
                                             {"OMP_NUM_THREADS": "1"})
-    report.say(f"  nodes with OMP_NUM_THREADS=1: {one.text()}   ratio {one.mean / local:.2f}")
+    report.say(f"  N=1, nodes with OMP_NUM_THREADS=1: {one.text()}   ratio to in-process "
+               f"{one.mean / rates[1][1]:.2f}")
 
 
 def latency(report: Report, args: argparse.Namespace) -> None:
@@ -111,13 +111,11 @@ def latency(report: Report, args: argparse.Namespace) -> None:
 
     from myoe_lab import bench_graph
 
-    report.section("2. actor inference latency (message decode + agent.act, batch 1, 1 thread)")
+    report.section("2. actor latency per batch (message decode + agent.act, batch of N, 1 "
+                   "thread; targets at N=1: state 2 ms, image 10 ms)")
     torch.set_num_threads(1)
-    for preset, cams, target in ((args.preset, (), 2.0), ("pixels_cpu", ("front",), 10.0)):
-        p50, p99 = bench_graph.act_latency_ms(preset, cams, args.calls)
-        what = "64x64 image" if cams else "state"
-        report.say(f"{preset:<10} {what:<12} p50 {p50:7.2f} ms   p99 {p99:7.2f} ms   "
-                   f"(target {target:g} ms)")
+    for preset, cams in ((args.preset, ()), ("pixels_cpu", ("front",))):
+        bench_graph.latency_rows(report.say, preset, cams, args.calls)
 
 
 _ROWS: dict[tuple, dict | None] = {}  # bench_agent results of this run, reused by the scaling

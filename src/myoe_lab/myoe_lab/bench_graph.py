@@ -1,11 +1,16 @@
 """Benchmark of the closed loop: env steps/s through the ROS graph against a plain in-process
-loop with the same policy and simulator, and the actor's inference latency per observation.
+loop with the same policy and simulator, for N = 1, 2, 4 environments per sim bridge (batched:
+one ObservationBatch, one forward pass, one ActionBatch per step of the N), and the actor's
+latency per batch.
 
-  ./myoe run myoe_lab bench_graph [--seconds 30] [--preset cpu] [--out docs/bench_graph.txt]
+  ./myoe run myoe_lab bench_graph [--seconds 30] [--preset cpu] [--envs 1 2 4] [--out FILE]
 
 Both loops run the same agent preset (eval mode, deterministic) on the same simulator and
-episode length, one after the other in the same run, so the ratio is fair on a noisy machine.
-The graph loop is the real one: sim_bridge and actor as separate processes over DDS.
+episode length, one right after the other in the same run at each N, so the ratios are fair on
+a noisy machine: graph / in-process at equal N, and N / 1 through the graph and in-process.
+The graph loop is the real one: sim_bridge and actor as separate processes over DDS. The
+in-process loop steps the same N envs (myoe_sim_bridge.env_batch, as the bridge does) and acts
+on their N rows in one agent.act.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import dataclasses
 import os
 import sys
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -22,9 +28,14 @@ import numpy as np
 from myoe_robot_interface.env_api import observation_row
 from myoe_robot_interface.ros_domain import claim_domain_id
 
+WARMUP_TIMEOUT_S = 120.0  # a graph that has not stepped by then is stuck, not slow
+
 
 def inprocess_steps_per_s(robot: str, task: str, preset: str, steps: int,
-                          episode_steps: int) -> float:
+                          episode_steps: int, num_envs: int = 1) -> float:
+    """Env steps/s of one process stepping `num_envs` envs and acting on them (eval mode)."""
+    if num_envs > 1:
+        return _inprocess_batch(robot, task, preset, steps, episode_steps, num_envs)
     from myoe_agent.core.agent import Agent
     from myoe_agent.core.config import load_config
     from myoe_sim_bridge.envs.registry import make_env
@@ -48,12 +59,39 @@ def inprocess_steps_per_s(robot: str, task: str, preset: str, steps: int,
     return steps / elapsed
 
 
+def _inprocess_batch(robot: str, task: str, preset: str, steps: int, episode_steps: int,
+                     num_envs: int) -> float:
+    from myoe_agent.core.agent import Agent
+    from myoe_agent.core.config import load_config
+    from myoe_sim_bridge.env_batch import EnvBatch
+    from myoe_sim_bridge.envs.registry import make_env
+
+    envs = EnvBatch([make_env(robot, task, seed=EnvBatch.env_seed(0, i, num_envs),
+                              max_episode_steps=episode_steps) for i in range(num_envs)])
+    spec = envs.spec
+    agent = Agent(load_config(preset), spec)
+    keys = spec.observation_shapes()
+    done, state, obs = 0, None, envs.reset(seed=0)
+    start = time.perf_counter()
+    while done < steps:
+        rows = [observation_row(o) for o in obs]
+        batch = {k: np.stack([np.asarray(r[k]) for r in rows]) for k in keys}
+        batch["is_first"] = np.array([o["is_first"] for o in obs])
+        actions, state = agent.act(batch, state, "eval")
+        obs, _ = envs.step([spec.clip_action(a) for a in actions])
+        done += sum(1 for o in obs if not o["is_first"])
+    elapsed = time.perf_counter() - start
+    envs.close()
+    return done / elapsed
+
+
 def graph_env_steps_per_s(num_actors: int, robot: str, task: str, preset: str, seconds: float,
-                          episode_steps: int,
-                          node_env: dict[str, str] | None = None) -> GraphRate:
+                          episode_steps: int, node_env: dict[str, str] | None = None,
+                          num_envs: int = 1) -> GraphRate:
     """Sum over actors of env steps/s: `num_actors` sim_bridge + actor pairs (eval mode, no
-    learner or replay server) started as bringup starts them (with `node_env` added to their
-    environment), counted over a window after warm-up, polled every second."""
+    learner or replay server; each bridge stepping `num_envs` envs) started as bringup starts
+    them (with `node_env` added to their environment), counted over a window after warm-up,
+    polled every second."""
     import tempfile
 
     import rclpy
@@ -65,10 +103,12 @@ def graph_env_steps_per_s(num_actors: int, robot: str, task: str, preset: str, s
 
     logs = tempfile.TemporaryDirectory(prefix="myoe-bench-")
     graph = launch.Graph({
-        "num_actors": num_actors, "agent": {"preset": preset},
+        "num_actors": num_actors, "num_envs": num_envs, "agent": {"preset": preset},
         "robot": {"parameters": {"robot": robot, "task": task, "seed": 0,
                                  "max_episode_steps": episode_steps}},
-        "actor": {"parameters": {"mode": "eval"}}}, log_dir=Path(logs.name))
+        # no learner here: the actor acts with its own initial weights instead of waiting
+        "actor": {"parameters": {"mode": "eval", "wait_for_weights": False}}},
+        log_dir=Path(logs.name))
     graph.nodes = [n for n in graph.nodes if "/" in n.name]  # a<i>/robot, a<i>/actor
     context = Context()
     rclpy.init(context=context)
@@ -92,9 +132,13 @@ def graph_env_steps_per_s(num_actors: int, robot: str, task: str, preset: str, s
         for client in clients:
             if not client.wait_for_service(timeout_sec=120.0):
                 raise RuntimeError("an actor did not come up within 120 s")
-        while total_steps()[1] < 50 * num_actors:
+        deadline = time.monotonic() + WARMUP_TIMEOUT_S
+        while total_steps()[1] < 50 * num_actors * num_envs:
             if graph.poll_failure():
                 raise RuntimeError(f"{graph.poll_failure().name} died")
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"the actors made no 50 env steps within "
+                                   f"{WARMUP_TIMEOUT_S:g} s of coming up")
             time.sleep(0.5)
         points = [total_steps()]
         while points[-1][0] - points[0][0] < seconds:
@@ -143,8 +187,10 @@ class GraphRate:
                 f"{self.stalled_s:4.1f} s stalled)")
 
 
-def act_latency_ms(preset: str, cameras: tuple[str, ...], calls: int) -> tuple[float, float]:
-    """p50/p99 of one observation -> action: message decode plus agent.act (B=1)."""
+def act_latency_ms(preset: str, cameras: tuple[str, ...], calls: int,
+                   num_envs: int = 1) -> tuple[float, float]:
+    """p50/p99 of one observation -> action, or of one batch of `num_envs` observations -> N
+    actions: message decode plus agent.act (B = num_envs)."""
     from builtin_interfaces.msg import Time
 
     from myoe_agent.core.agent import Agent
@@ -164,13 +210,48 @@ def act_latency_ms(preset: str, cameras: tuple[str, ...], calls: int) -> tuple[f
     state, times = None, []
     for i in range(calls + 20):
         start = time.perf_counter()
-        row = conversions.observation_to_arrays(msg)
-        batch = {k: row[k][None] for k in spec.observation_shapes()}
-        batch["is_first"] = np.array([i == 0])
+        rows = [conversions.observation_to_arrays(msg) for _ in range(num_envs)]
+        batch = {k: np.stack([r[k] for r in rows]) for k in spec.observation_shapes()}
+        batch["is_first"] = np.full(num_envs, i == 0)
         _, state = agent.act(batch, state, "train")
         if i >= 20:
             times.append((time.perf_counter() - start) * 1e3)
     return float(np.percentile(times, 50)), float(np.percentile(times, 99))
+
+
+def closed_loop_rows(say: Callable[[str], None], robot: str, task: str, preset: str,
+                     seconds: float, episode_steps: int, envs: Sequence[int] = (1, 2, 4),
+                     load: Callable[[], str] = lambda: "") -> dict[int, tuple[float, float]]:
+    """At each N of `envs`: env steps/s through the graph, then in-process right after (the
+    same number of steps), and their ratio; then the N / first-N ratios. Returns
+    {N: (graph, in-process)}."""
+    import torch
+
+    rates: dict[int, tuple[float, float]] = {}
+    for n in envs:
+        graph = graph_env_steps_per_s(1, robot, task, preset, seconds, episode_steps,
+                                      num_envs=n)
+        torch.set_num_threads(1)  # one process stepping and acting, as the graph's actor
+        local = inprocess_steps_per_s(robot, task, preset, max(500, int(graph.mean * seconds)),
+                                      episode_steps, n)
+        rates[n] = (graph.mean, local)
+        say(f"N={n}: in-process {local:8.1f} env steps/s;  ROS graph {graph.text()}   "
+            f"graph/in-process {graph.mean / local:.2f}  (target 0.90){load()}")
+    base = envs[0]
+    for n in envs[1:]:
+        say(f"N={n} / N={base}: graph {rates[n][0] / rates[base][0]:.2f}  (target 2.00 at N=4) "
+            f"  in-process {rates[n][1] / rates[base][1]:.2f}")
+    return rates
+
+
+def latency_rows(say: Callable[[str], None], preset: str, cameras: tuple[str, ...],
+                 calls: int, envs: Sequence[int] = (1, 2, 4)) -> None:
+    """The actor's latency per batch (decode + one agent.act) at each N."""
+    what = "64x64 image" if cameras else "state"
+    for n in envs:
+        p50, p99 = act_latency_ms(preset, cameras, calls, n)
+        say(f"{preset:<10} {what:<12} N={n}: p50 {p50:7.2f} ms   p99 {p99:7.2f} ms per batch "
+            f"({p50 / n:6.2f} ms per env at p50)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -182,36 +263,35 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=30.0, help="graph measuring window")
     parser.add_argument("--episode-steps", type=int, default=150)
     parser.add_argument("--calls", type=int, default=500, help="latency samples")
+    parser.add_argument("--envs", type=int, nargs="+", default=[1, 2, 4],
+                        help="environments per sim bridge, one row each")
     parser.add_argument("--out", help="also write the figures to this file")
     args = parser.parse_args(argv)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     claim_domain_id()  # no other graph on this machine may join the measured one
     import torch
 
+    from myoe_agent.core.precision import cpu_description
+
     torch.set_num_threads(1)  # the actor node is one process on one core in the graph too
     lines = [f"bench_graph: {args.robot} {args.task}, preset {args.preset}, "
-             f"{os.cpu_count()} CPUs, torch {torch.__version__}"]
+             f"{os.cpu_count()} CPUs ({cpu_description()}), torch {torch.__version__}, "
+             f"episodes of {args.episode_steps} steps, {args.seconds:g} s windows"]
 
     def say(line: str) -> None:
         lines.append(line)
         print(line, flush=True)
 
+    def load() -> str:
+        return "  [load " + ", ".join(f"{v:.1f}" for v in os.getloadavg()) + "]"
+
     print(lines[0], flush=True)
-    p50, p99 = act_latency_ms(args.preset, (), args.calls)
-    say(f"actor latency, state obs ({args.preset}):        p50 {p50:6.2f} ms  p99 {p99:6.2f} ms"
-        "  (target 2 ms)")
-    p50, p99 = act_latency_ms(args.pixel_preset, ("front",), args.calls)
-    say(f"actor latency, 64x64 image ({args.pixel_preset}): p50 {p50:6.2f} ms  p99 "
-        f"{p99:6.2f} ms  (target 10 ms)")
-    rate = graph_env_steps_per_s(1, args.robot, args.task, args.preset, args.seconds,
-                                 args.episode_steps)
-    graph = rate.mean
-    local_steps = max(200, int(graph * args.seconds))
-    local = inprocess_steps_per_s(args.robot, args.task, args.preset, local_steps,
-                                  args.episode_steps)
-    say(f"closed loop, in-process:   {local:8.1f} env steps/s")
-    say(f"closed loop, ROS graph:    {rate.text()}")
-    say(f"ratio graph / in-process:  {graph / local:8.2f}  (target 0.90)")
+    say("actor latency per batch (message decode + agent.act, 1 thread):" + load())
+    latency_rows(say, args.preset, (), args.calls, args.envs)
+    latency_rows(say, args.pixel_preset, ("front",), args.calls, args.envs)
+    say("closed loop, eval mode, 1 sim bridge + 1 actor, N envs per bridge:" + load())
+    closed_loop_rows(say, args.robot, args.task, args.preset, args.seconds, args.episode_steps,
+                     args.envs, load)
     if args.out:
         Path(args.out).write_text("\n".join(lines) + "\n")
     return 0
