@@ -25,10 +25,20 @@ def test_plan_has_replay_learner_and_a_robot_and_actor_per_actor():
     assert "preset: tiny" in actor and "preset: tiny" in learner
 
 
+def test_num_envs_goes_to_each_robot_and_one_env_adds_nothing():
+    def robot_params(graph):
+        robot = next(n for n in graph.nodes if n.name == "a0/robot")
+        return open(robot.argv[robot.argv.index("--params-file") + 1]).read()
+
+    assert "num_envs: 4" in robot_params(launch.Graph(base_config(num_envs=4)))
+    assert "num_envs" not in robot_params(launch.Graph(base_config()))  # a driver's params
+
+
 @pytest.mark.parametrize("config, message", [
     ({"robot": {"parameters": {}}, "bogus": 1}, "unknown bringup keys"),
     ({}, "bringup needs robot"),
     ({"robot": {"parameters": {}}, "num_actors": 0}, "num_actors must be a positive"),
+    ({"robot": {"parameters": {}}, "num_envs": 0}, "num_envs must be a positive"),
     ({"robot": {"package": "no_such_pkg", "executable": "x", "parameters": {}}},
      "package 'no_such_pkg' is not installed"),
 ])
