@@ -96,14 +96,12 @@ def closed_loop(report: Report, args: argparse.Namespace) -> None:
     def load() -> str:
         return "  [load " + ", ".join(f"{v:.1f}" for v in os.getloadavg()) + "]"
 
-    rates = bench_graph.closed_loop_rows(report.say, args.robot, args.task, args.preset,
+    bench_graph.closed_loop_rows(report.say, args.robot, args.task, args.preset,
                                          args.seconds, args.episode_steps, (1, 2, 4), load)
     report.flush()
-    one = bench_graph.graph_env_steps_per_s(1, args.robot, args.task, args.preset,
-                                            args.seconds, args.episode_steps,
-                                            {"OMP_NUM_THREADS": "1"})
-    report.say(f"  N=1, nodes with OMP_NUM_THREADS=1: {one.text()}   ratio to in-process "
-               f"{one.mean / rates[1][1]:.2f}")
+    report.say("the same, the graph's nodes with OMP_NUM_THREADS=1:")
+    bench_graph.closed_loop_rows(report.say, args.robot, args.task, args.preset, args.seconds,
+                                 args.episode_steps, (1, 2, 4), load, {"OMP_NUM_THREADS": "1"})
 
 
 def latency(report: Report, args: argparse.Namespace) -> None:

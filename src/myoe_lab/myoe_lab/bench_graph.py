@@ -221,16 +221,17 @@ def act_latency_ms(preset: str, cameras: tuple[str, ...], calls: int,
 
 def closed_loop_rows(say: Callable[[str], None], robot: str, task: str, preset: str,
                      seconds: float, episode_steps: int, envs: Sequence[int] = (1, 2, 4),
-                     load: Callable[[], str] = lambda: "") -> dict[int, tuple[float, float]]:
-    """At each N of `envs`: env steps/s through the graph, then in-process right after (the
-    same number of steps), and their ratio; then the N / first-N ratios. Returns
-    {N: (graph, in-process)}."""
+                     load: Callable[[], str] = lambda: "",
+                     node_env: dict[str, str] | None = None) -> dict[int, tuple[float, float]]:
+    """At each N of `envs`: env steps/s through the graph (its nodes' environment plus
+    `node_env`), then in-process right after (the same number of steps), and their ratio; then
+    the N / first-N ratios. Returns {N: (graph, in-process)}."""
     import torch
 
     rates: dict[int, tuple[float, float]] = {}
     for n in envs:
         graph = graph_env_steps_per_s(1, robot, task, preset, seconds, episode_steps,
-                                      num_envs=n)
+                                      node_env, num_envs=n)
         torch.set_num_threads(1)  # one process stepping and acting, as the graph's actor
         local = inprocess_steps_per_s(robot, task, preset, max(500, int(graph.mean * seconds)),
                                       episode_steps, n)
@@ -292,6 +293,10 @@ def main(argv: list[str] | None = None) -> int:
     say("closed loop, eval mode, 1 sim bridge + 1 actor, N envs per bridge:" + load())
     closed_loop_rows(say, args.robot, args.task, args.preset, args.seconds, args.episode_steps,
                      args.envs, load)
+    say("the same, the graph's nodes with OMP_NUM_THREADS=1 (no idle OpenMP threads spinning "
+        "beside the other node):" + load())
+    closed_loop_rows(say, args.robot, args.task, args.preset, args.seconds, args.episode_steps,
+                     args.envs, load, {"OMP_NUM_THREADS": "1"})
     if args.out:
         Path(args.out).write_text("\n".join(lines) + "\n")
     return 0
