@@ -62,7 +62,7 @@ def test_a_batched_bridge_steps_its_envs_in_lockstep_over_dds(ros):
     pub = client.create_publisher(ActionBatch, "action_batch", qos.STEPS)
     spec_answer = ros.call(client.create_client(GetSpec, "get_spec"), GetSpec.Request())
     assert spec_answer.num_envs == 2 and spec_answer.spec.robot == "pointmass"
-    ros.spin_until(lambda: bridge.pub_batch.get_subscription_count() > 0
+    ros.spin_until(lambda: bridge.batch_topics.pub.get_subscription_count() > 0
                    and pub.get_subscription_count() > 0, 10, "matching")
     answer = ros.call(client.create_client(Reset, "reset"), Reset.Request(seed=0))
     assert answer.success and answer.observation.is_first
