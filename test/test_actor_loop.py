@@ -10,6 +10,7 @@ import types
 import numpy as np
 import pytest
 import torch
+from fake_log import Log
 
 from myoe_agent.core import weights_codec
 from myoe_agent.core.actor_loop import STOP_WAIT_S, WAITING_LOG_S, ActorLoop, ActorSettings
@@ -36,17 +37,6 @@ class FakeAgent:
         if "policy.w" not in tensors:
             raise ValueError("lacks policy.w")
         self.loaded.append(tensors)
-
-
-class Log:
-    def __init__(self) -> None:
-        self.lines: list[tuple[str, str]] = []
-
-    def __getattr__(self, level):
-        return lambda text: self.lines.append((level, text))
-
-    def said(self, level: str, part: str) -> int:
-        return sum(1 for lv, text in self.lines if lv == level and part in text)
 
 
 class Clock:

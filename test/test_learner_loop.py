@@ -12,6 +12,7 @@ import csv
 
 import numpy as np
 import pytest
+from fake_log import Log
 
 from myoe_agent.core.agent import Agent
 from myoe_agent.core.config import load_config
@@ -25,17 +26,6 @@ from myoe_robot_interface.spec import RobotSpec
 SPEC = RobotSpec("fake", "reach", state_dim=3, action_dim=2, action_low=(-1.0, -1.0),
                  action_high=(1.0, 1.0))
 ROWS = 41  # per episode
-
-
-class Log:
-    def __init__(self) -> None:
-        self.lines: list[tuple[str, str]] = []
-
-    def __getattr__(self, level):
-        return lambda text: self.lines.append((level, text))
-
-    def said(self, level: str, part: str) -> int:
-        return sum(1 for lv, text in self.lines if lv == level and part in text)
 
 
 class Clock:
