@@ -29,7 +29,6 @@ each section: on a shared machine the figures move with it.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import subprocess
@@ -131,20 +130,13 @@ def agent_row(preset: str, args: argparse.Namespace, device: str = "cpu",
     key = (preset, device, batch, threads)
     if key in _ROWS:
         return _ROWS[key]
+    from myoe_lab.bench_agent import measure_in_child
+
     updates = args.heavy_updates if preset == "paper_12m" else args.updates
-    cmd = [sys.executable, "-m", "myoe_lab.bench_agent", "--preset", preset,
-           "--updates", str(updates), "--warmup", "1", "--acts", "50", "--device", device,
-           "--threads", str(threads), "--batch", str(batch)]
-    try:
-        proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                              text=True, env=os.environ.copy(),
-                              timeout=timeout or args.preset_timeout)
-    except subprocess.TimeoutExpired:
-        _ROWS[key] = None
-        return None
-    found = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
-    _ROWS[key] = json.loads(found[-1][len("RESULT "):]) if not proc.returncode and found \
-        else None
+    _ROWS[key] = measure_in_child(
+        ["--preset", preset, "--updates", str(updates), "--warmup", "1", "--acts", "50",
+         "--device", device, "--threads", str(threads), "--batch", str(batch)],
+        timeout or args.preset_timeout)
     return _ROWS[key]
 
 

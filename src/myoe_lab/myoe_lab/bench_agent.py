@@ -85,6 +85,19 @@ def run_one(args: argparse.Namespace) -> dict:
             "autocast_reason": agent.autocast_reason}
 
 
+def measure_in_child(options: list[str], timeout: float | None) -> dict | None:
+    """run_one's result in a fresh `bench_agent` process given `options` (its own peak memory),
+    or None if it failed or ran past `timeout` seconds; its progress lines are not shown."""
+    cmd = [sys.executable, "-m", "myoe_lab.bench_agent", *options]
+    try:
+        proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                              text=True, env=os.environ.copy(), timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return None
+    found = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
+    return json.loads(found[-1][len("RESULT "):]) if not proc.returncode and found else None
+
+
 def _parse_set(items: list[str]):
     for item in items:
         key, sep, value = item.partition("=")

@@ -14,9 +14,7 @@ this section measures is this stack on this machine, with the load printed.
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import subprocess
 import sys
 from collections.abc import Callable
 
@@ -26,16 +24,11 @@ TARGET_S = {"pixels": 8.0, "state": 3.5}
 
 def measure(mode: str, threads: int, updates: int, timeout: float) -> dict | None:
     """One bench_agent row of paper_12m in its own process, or None (failed or timed out)."""
-    cmd = [sys.executable, "-m", "myoe_lab.bench_agent", "--preset", "paper_12m",
-           "--updates", str(updates), "--warmup", "1", "--acts", "5", "--threads",
-           str(threads)] + (["--state-only"] if mode == "state" else [])
-    try:
-        proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                              text=True, env=os.environ.copy(), timeout=timeout)
-    except subprocess.TimeoutExpired:
-        return None
-    found = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
-    return json.loads(found[-1][len("RESULT "):]) if not proc.returncode and found else None
+    from myoe_lab.bench_agent import measure_in_child
+
+    return measure_in_child(["--preset", "paper_12m", "--updates", str(updates), "--warmup",
+                             "1", "--acts", "5", "--threads", str(threads)]
+                            + (["--state-only"] if mode == "state" else []), timeout)
 
 
 def run(say: Callable[[str], None], updates: int = 2, timeout: float = 900.0) -> None:
