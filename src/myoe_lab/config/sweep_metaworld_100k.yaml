@@ -7,9 +7,10 @@
 #   ./myoe run myoe_lab report docs/results/metaworld-100k --bc-floor docs/bc_floor.csv \
 #       --out docs/results/metaworld-100k
 # (a cell's run.json and results.csv under docs/results/metaworld-100k are what to commit)
-# Cost on 2 CPU cores: the dry run estimates 42 minutes a cell (40 train env steps/s assumed);
-# the main job, with its evaluation episodes, made 24,000 training env steps in 20 minutes, which
-# makes a cell about 80 minutes: 30-56 hours for the 42 cells. Resumable, a cell at a time.
+# Cells run in one process (runner: in_process, myoe_lab/in_process_run.py: the graph's parts,
+# schedule and files without DDS), about a quarter of the graph's cost on 2 cores; two sweeps
+# with disjoint --agents use the two cores. Cost: see the dry run, which learns the rate from
+# the cells already done.
 name: metaworld-100k
 agents: [myoe, dreamer_bc, mbc]
 seeds: [0, 1]
@@ -18,6 +19,7 @@ protocol:
   preset: cpu
   recipe: bootstrap
   device: cpu
+  runner: in_process  # the graph's parts in one process (evaluate --runner)
   env_steps: 100000     # training env steps per run (667 episodes of 150)
   minutes: 240.0        # a cap only
   episode_steps: 150

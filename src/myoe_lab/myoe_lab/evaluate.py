@@ -42,6 +42,7 @@ from myoe_robot_interface.ros_domain import claim_domain_id
 
 VERSIONED = ("torch", "numpy", "mujoco", "metaworld", "robosuite", "gymnasium-robotics",
              "ros-jazzy-rclpy", "safetensors", "rosbags")
+RUNNERS = ("graph", "in_process")  # in_process: myoe_lab.in_process_run
 
 
 @dataclasses.dataclass
@@ -65,6 +66,7 @@ class Protocol:
     run_dir: str = ""
     config_overrides: str = "{}"  # JSON, given to actor and learner alike
     num_envs: int = 1            # environments the sim bridge steps at once (batched actor)
+    runner: str = "graph"        # graph (the ROS nodes) or in_process (their parts, one process)
 
     def __post_init__(self) -> None:
         if self.env_steps <= 0 and self.minutes <= 0:
@@ -73,6 +75,10 @@ class Protocol:
             raise ValueError("eval_interval and eval_episodes must be at least 1")
         if self.num_envs < 1:
             raise ValueError("num_envs must be at least 1")
+        if self.runner not in RUNNERS:
+            raise ValueError(f"runner must be one of {', '.join(RUNNERS)}, got {self.runner!r}")
+        if self.runner == "in_process" and self.num_envs != 1:
+            raise ValueError("the in_process runner steps one environment (num_envs 1)")
 
 
 def graph_config(p: Protocol, run_dir: Path, demo_dir: Path) -> dict:
@@ -324,7 +330,11 @@ def main(argv: list[str] | None = None) -> int:
         protocol = protocol_from_args(parser.parse_args(argv))
     except ValueError as err:
         parser.error(str(err))
-    _, summary = run(protocol)
+    if protocol.runner == "in_process":
+        from myoe_lab import in_process_run
+        _, summary = in_process_run.run(protocol)
+    else:
+        _, summary = run(protocol)
     print(f"[eval] {protocol.task} {protocol.agent} seed {protocol.seed}: success over the last "
           f"{summary['last_n_episodes']} eval episodes {summary['success_last_n']:.2f}; "
           f"{format_ratio(summary)}", flush=True)

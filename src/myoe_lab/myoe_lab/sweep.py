@@ -188,7 +188,10 @@ def cell_state(protocol: Protocol) -> str:
         return f"incomplete: node {summary['failed_node']} died"
     stored = summary.get("protocol", {})
     wanted = json.loads(json.dumps(dataclasses.asdict(protocol)))
-    differ = sorted(k for k in wanted if k != "run_dir" and stored.get(k) != wanted[k])
+    default = json.loads(json.dumps(dataclasses.asdict(Protocol(env_steps=1))))
+    # a key a run.json predates holds its default (e.g. runner: graph before there was a choice)
+    differ = sorted(k for k in wanted
+                    if k != "run_dir" and stored.get(k, default[k]) != wanted[k])
     if differ:
         raise ValueError(f"{path} holds a finished run with other settings ({', '.join(differ)}"
                          "); give the sweep another --name or remove that directory")

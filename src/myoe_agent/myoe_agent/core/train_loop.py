@@ -33,13 +33,15 @@ from myoe_robot_interface.spec import IMAGE_PREFIX, RobotSpec
 LOG = logging.getLogger(__name__)
 
 
-def in_process_replay(spec: RobotSpec, directory: str, seed: int = 0) -> ReplayService:
+def in_process_replay(spec: RobotSpec, directory: str, seed: int = 0,
+                      demo_paths: tuple[str, ...] = ()) -> ReplayService:
     """A ReplayService for one process: no train ratio (the caller keeps the cadence), no
-    waiting, sampling from the first step, room for a million steps in each table."""
+    waiting, sampling from the first step, room for a million steps in each table; the expert
+    episode files of `demo_paths` loaded as the replay server node loads them."""
     config = ReplayConfig(capacity=1_000_000, positive_capacity=1_000_000,
                           samples_per_insert=0.0, min_size_to_sample=1, max_sample_wait_s=0.0,
                           seed=seed)
-    return ReplayService(spec, directory, config, logger=LOG)
+    return ReplayService(spec, directory, config, demo_paths, logger=LOG)
 
 
 def insert_episode(replay: ReplayService, episode: Episode, source: str, episode_id: int,

@@ -1,0 +1,131 @@
+"""The evaluation protocol in one process: the cell `evaluate` runs, without the ROS graph.
+
+  ./myoe run myoe_lab evaluate --runner in_process --task handle-pull-v3 --env-steps 100000 \
+      --run-dir runs/handle-pull-in-process
+
+The same parts as the graph, called instead of messaged: the same demos (prepare_demos: the
+shipped bags or the seeded scripted expert), the replay server's store and sampler
+(ReplayService, loading those demos as the node does), the learner's loop (LearnerLoop:
+pretraining on demo-only batches, then updates on main and positive batches), the agent built as
+the nodes build it (make_agent), the actor's eval schedule (a round of `eval_episodes`
+deterministic episodes after every `eval_interval` training episodes, on the training env), and
+the same results.csv and run.json (with learner_metrics.csv). What differs: acting and learning
+take turns in one thread, so the updates per training env step are the config's train ratio
+exactly (the graph's rate limiter keeps it within a tolerance) and every episode acts with the
+weights of the latest update (the graph's actor with the last published ones, every 20
+updates). No DDS and no node processes: on 2 cores a cell costs about a quarter of the graph's
+time, which is what makes the 100,000-step table affordable (docs/results.md says which rows
+ran which way).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import tempfile
+import time
+import types
+from pathlib import Path
+
+import numpy as np
+
+from myoe_lab.expert_demos import prepare_demos
+
+ACTOR = "in_process"
+METRICS_EVERY = 10  # training episodes between rows of learner_metrics.csv
+
+
+def episode_msg(episode: dict, mode: str, episode_id: int, counts: dict[str, int],
+                version: int) -> types.SimpleNamespace:
+    """What the actor would publish on episode_result for this episode (an EpisodeResult's
+    fields), from the episode's columns."""
+    return types.SimpleNamespace(
+        actor=ACTOR, episode_id=episode_id, mode=mode, train_episodes=counts["train_episodes"],
+        eval_episodes=counts["eval_episodes"], env_steps=counts["env_steps"],
+        episode_return=float(np.sum(episode["reward"][1:])),
+        success=bool(np.any(episode["success"])), length=len(episode["reward"]) - 1,
+        policy_version=version)
+
+
+def run(p) -> tuple[Path, dict]:
+    """Run the protocol `p` (evaluate.Protocol) here; the run directory and run.json's summary."""
+    from myoe_agent.core import train_loop as tl
+    from myoe_agent.core.metrics_log import MetricsLog
+    from myoe_agent.nodes.agent_setup import make_agent
+    from myoe_lab.evaluate import Progress, _interrupt_on_signals, write_results
+    from myoe_sim_bridge.envs.registry import make_env
+
+    run_dir = Path(p.run_dir or f"runs/{p.task}-{p.agent}-seed{p.seed}-in-process-"
+                   f"{time.strftime('%Y%m%d-%H%M%S')}").resolve()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    print(f"[eval] {p.agent}/{p.preset} ({p.recipe}) on {p.robot} {p.task}, seed {p.seed}, in "
+          f"one process; run directory {run_dir}", flush=True)
+    demo_dir = prepare_demos(p.robot, p.task, run_dir / "demos", count=p.demos, seed=p.seed,
+                             max_episode_steps=p.episode_steps, noise_std=p.demo_noise,
+                             cameras=p.cameras)
+    options = {"seed": p.seed, "max_episode_steps": p.episode_steps}
+    if p.cameras:
+        options["cameras"] = list(p.cameras)
+    env = make_env(p.robot, p.task, **options)
+    agent = make_agent({"preset": p.preset, "agent": p.agent, "recipe": p.recipe,
+                        "device": p.device, "agent_seed": p.seed,
+                        "overrides": p.config_overrides,
+                        "torch_threads": int(os.environ.get("OMP_NUM_THREADS", "1"))}, env.spec)
+    progress = Progress(p)
+    counts = {"train_episodes": 0, "eval_episodes": 0, "env_steps": 0}
+    interrupted = False
+    with tempfile.TemporaryDirectory(prefix="myoe-replay-") as directory:
+        replay = tl.in_process_replay(env.spec, directory, p.seed, (str(demo_dir),))
+        learner = tl.in_process_learner(agent, replay)
+        metrics = MetricsLog(run_dir, name="learner_metrics", tensorboard=False)
+        episode_id = 0
+
+        def one(mode: str, seed: int | None) -> None:
+            """One episode in `mode`: counted, reported, and (train) stored and paid for."""
+            nonlocal episode_id
+            episode = tl.collect_episode(env, tl.agent_policy(agent, mode), seed)
+            steps = len(episode["reward"]) - 1
+            counts[f"{mode}_episodes"] += 1
+            counts["env_steps"] += steps
+            if mode == "train":
+                learner.owe(steps)
+                tl.insert_episode(replay, episode, "train", episode_id)
+            progress.on_result(episode_msg(episode, mode, episode_id, counts, agent.step))
+            episode_id += 1
+
+        previous = _interrupt_on_signals()  # SIGTERM too: the results are still written
+        try:
+            if learner.pretraining_left():
+                learner.pretrain_phase()
+            first_seed: int | None = p.seed  # the actor's first reset, then the env's own stream
+            while not progress.budget_spent():
+                learner.train_owed()
+                one("train", first_seed)
+                first_seed = None
+                if counts["train_episodes"] % METRICS_EVERY == 0 and learner.last_metrics:
+                    metrics.write(agent.step, {**learner.last_metrics,
+                                               "train_env_steps": progress.train_steps})
+                if counts["train_episodes"] % p.eval_interval == 0:
+                    learner.train_owed()  # the eval round sees the updates its episodes paid for
+                    for _ in range(p.eval_episodes):
+                        one("eval", None)
+        except KeyboardInterrupt:
+            interrupted = True
+            print("[eval] interrupted; writing what ran", flush=True)
+        finally:
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
+            metrics.close()
+            env.close()
+    online = agent.step - learner.counters["pretrain_updates"]
+    summary = write_results(p, run_dir, progress, None, {}, interrupted)
+    per_update = (agent.config.runtime.batch_size * agent.config.runtime.sequence_length /
+                  agent.config.runtime.train_ratio)
+    summary.update({
+        "runner": ACTOR, "updates": int(agent.step),
+        "pretrain_updates": int(learner.counters["pretrain_updates"]),
+        "updates_per_env_step": round(online / max(progress.train_steps, 1), 5),
+        "configured_updates_per_env_step": round(1.0 / per_update, 5)})
+    (run_dir / "run.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    return run_dir, summary
