@@ -1,9 +1,9 @@
-"""The executor the sim bridge and the actor spin on (myoe_robot_interface/executors.py) must
-neither hang the loop nor the shutdown: the two nodes as processes, as bringup starts them, run
-a fixed number of episodes of a batched bridge (num_envs 2) to the end, and the bridge stops on
-SIGINT within its grace period. rclpy's EventsExecutor failed exactly this here (the actor
-never came up, and a bridge spinning on it ignored SIGTERM), so SingleThreadedExecutor stays;
-`MYOE_EXECUTOR=events pytest test/test_actor_executor.py` runs it on the other one."""
+"""The executors the sim bridge and the actor may spin on (myoe_robot_interface/executors.py)
+must neither hang the loop nor the shutdown: the two nodes as processes, as bringup starts them,
+run a fixed number of episodes of a batched bridge (num_envs 2) to the end, and the bridge stops
+on SIGINT within its grace period. rclpy's EventsExecutor failed exactly this before the spin
+went in slices (myoe_robot_interface/spin.py): the actor never came up and a bridge spinning on
+it ignored SIGTERM. Both executors are run."""
 
 from __future__ import annotations
 
@@ -12,13 +12,16 @@ import time
 import pytest
 
 from myoe_agent.tools import launch
+from myoe_robot_interface.executors import CHOICES, ENV
 
 EPISODES = 4
 
 
 @pytest.mark.slow
 @pytest.mark.timeout(300)
-def test_bridge_and_actor_processes_finish_a_fixed_run_and_stop(tmp_path):
+@pytest.mark.parametrize("executor", CHOICES)
+def test_bridge_and_actor_processes_finish_a_fixed_run_and_stop(tmp_path, monkeypatch, executor):
+    monkeypatch.setenv(ENV, executor)  # the nodes inherit it
     graph = launch.Graph({
         "num_actors": 1, "num_envs": 2, "agent": {"preset": "tiny"},
         "robot": {"parameters": {"robot": "pointmass", "task": "reach", "seed": 0,

@@ -5,9 +5,15 @@
   MYOE_EXECUTOR=events   rclpy.experimental.EventsExecutor (C++: callbacks queued by the RMW's
                          events; one thread as well)
 
-Both run every callback on one thread, which the actor needs (see nodes/actor.py). DEFAULT is
-the one bench_graph measured faster through the graph without a hang (docs/bench.txt); the
-variable is there to measure the other.
+Both run every callback on one thread, which the actor needs (see nodes/actor.py), and both
+run the loop to the end and stop on SIGINT now that the spin goes in slices (spin.py; before,
+the EventsExecutor ran no callback at all). Measured through the graph (bench_graph, 2 cores
+under load ~3, 4 paired runs, 2026-12-21): events gave 1.15x the env steps/s of single at N=1
+and 1.10x at N=4. DEFAULT stays single all the same: under the EventsExecutor an exception
+raised in a service client's done callback (the actor's setup, which rejects a bad
+config_overrides with a ValueError) ended the process in a segmentation fault instead of the
+node's one-line error and exit status 1 (run_node.py). MYOE_EXECUTOR=events is there for whoever
+wants the 10-15%.
 """
 
 from __future__ import annotations
