@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from myoe_lab import evaluate, sweep
+from myoe_lab.cell_lock import CellLock
 
 GRID = {"name": "t", "agents": ["myoe", "mbc"], "seeds": [0, 1],
         "protocol": {"env_steps": 3000, "minutes": 2, "preset": "tiny"},
@@ -87,17 +88,37 @@ def test_resume_skips_done_cells_and_reruns_bad_ones(tmp_path):
     grid = sweep.grid_from_dict(GRID)
     fake = FakeEvaluate(fail={("reach-v3", 1)})
     counts = sweep.run_sweep(grid, tmp_path, runner=fake)
-    assert counts == {"done": 0, "ran": 8, "failed": 2}
+    assert counts == {"done": 0, "ran": 8, "failed": 2, "busy": 0}
     assert yaml.safe_load((tmp_path / "sweep.yaml").read_text())["tasks"] == GRID["tasks"]
     # second call: only the two failed cells, from scratch (their old files are gone)
     bad = [Path(p.run_dir) for p in fake.ran if (p.task, p.seed) == ("reach-v3", 1)]
     (bad[0] / "stale-checkpoint").write_text("old")
     again = FakeEvaluate()
     counts = sweep.run_sweep(grid, tmp_path, runner=again)
-    assert counts == {"done": 6, "ran": 2, "failed": 0}
+    assert counts == {"done": 6, "ran": 2, "failed": 0, "busy": 0}
     assert sorted(Path(p.run_dir) for p in again.ran) == sorted(bad)
     assert not (bad[0] / "stale-checkpoint").exists()
     assert sweep.run_sweep(grid, tmp_path, runner=FakeEvaluate())["ran"] == 0
+
+
+def test_a_cell_another_sweep_runs_is_left_alone(tmp_path):
+    grid = sweep.grid_from_dict(GRID)
+    cell = grid.cells()[0]
+    protocol = grid.protocol_for(cell, tmp_path)
+    Path(protocol.run_dir).mkdir(parents=True)  # that sweep's run, not finished yet
+    (Path(protocol.run_dir) / "evaluate.log").write_text("round 3 ...")
+    lock = tmp_path / sweep.LOCKS / f"{cell.label}-{cell.agent}-seed{cell.seed}.lock"
+    with CellLock(lock) as held:  # as the other sweep holds it
+        assert held
+        fake = FakeEvaluate()
+        counts = sweep.run_sweep(grid, tmp_path, runner=fake)
+        assert counts == {"done": 0, "ran": 7, "failed": 0, "busy": 1}
+        assert protocol.run_dir not in [p.run_dir for p in fake.ran]
+        assert (Path(protocol.run_dir) / "evaluate.log").exists()  # not removed as unfinished
+        with CellLock(lock) as again:
+            assert not again
+    counts = sweep.run_sweep(grid, tmp_path, runner=FakeEvaluate())  # released: it runs now
+    assert counts == {"done": 7, "ran": 1, "failed": 0, "busy": 0}
 
 
 def test_interrupted_run_is_not_done_and_other_settings_are_refused(tmp_path):

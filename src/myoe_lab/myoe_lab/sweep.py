@@ -8,7 +8,9 @@ Every cell (task, demo noise, agent, seed) runs `evaluate` in its own process (a
 does not end the sweep) into runs/sweeps/<name>/<task>/<agent>/seed<k>/, where <task> carries a
 `+noise<std>` suffix for imperfect demonstrations. A cell whose run.json is complete (not
 interrupted, no failed node) is skipped, so calling the same sweep again resumes it; a cell
-that ended badly is run again from scratch. One progress bar over the cells gives the ETA;
+that ended badly is run again from scratch. Sweeps may share a root (one per core, say with
+disjoint --agents): a cell another sweep is running is skipped (myoe_lab/cell_lock.py). One
+progress bar over the cells gives the ETA;
 `--dry-run` lists the cells and the time they are estimated to take. The sweep holds a
 ROS_DOMAIN_ID of its own, so its graphs never meet another one on this machine (it refuses to
 start if nodes are already running there, naming them), and gives its nodes one torch thread
@@ -46,6 +48,7 @@ import yaml
 from myoe_agent.core.metrics_log import format_duration
 from myoe_agent.tools import launch
 from myoe_agent.tools.child_process import die_with_parent
+from myoe_lab.cell_lock import CellLock
 from myoe_lab.evaluate import Protocol
 from myoe_robot_interface.ros_domain import claim_domain_id
 
@@ -56,6 +59,7 @@ STOP_S = 10.0      # stopping the graph, writing results (after the budget)
 DEFAULT_STEPS_PER_S = 40.0  # training env steps/s through the graph, cpu preset (measured:
                             # 45 on 2 shared cores, drawer-close-v3, 150-step episodes)
 GRID_KEYS = ("name", "tasks", "agents", "seeds", "protocol")
+LOCKS = ".locks"  # <root>/.locks/<cell>.lock: held by the sweep running the cell (cell_lock.py)
 
 
 def task_label(task: str, demo_noise: float) -> str:
@@ -315,29 +319,37 @@ def run_sweep(grid: Grid, root: Path,
     (root / "sweep.yaml").write_text(yaml.safe_dump(grid_to_dict(grid), sort_keys=False))
     planned = plan(grid, root)
     done = sum(state == "done" for *_, state in planned)
-    counts = {"done": done, "ran": 0, "failed": 0}
+    counts = {"done": done, "ran": 0, "failed": 0, "busy": 0}
     bar = tqdm(total=len(planned), initial=done, desc=f"sweep {grid.name}", unit="run",
                file=sys.stdout, dynamic_ncols=True)
-    for cell, protocol, state in planned:
-        if state == "done":
-            continue
-        if state != "missing":  # an interrupted or failed run starts again from scratch
-            bar.write(f"[sweep] {cell.label} {cell.agent} seed {cell.seed}: {state}; "
-                      "running it again")
-            shutil.rmtree(protocol.run_dir)
-        bar.set_postfix_str(f"{cell.label} {cell.agent} seed {cell.seed}")
+    for cell, protocol, _ in planned:
+        with CellLock(root / LOCKS / f"{cell.label}-{cell.agent}-seed{cell.seed}.lock") as held:
+            if not held:  # another sweep on this root is running it
+                bar.write(f"[sweep] {cell.label} {cell.agent} seed {cell.seed}: running in "
+                          "another sweep; skipped")
+                counts["busy"] += 1
+                bar.update(1)
+                continue
+            state = cell_state(protocol)  # again: another sweep may have finished it since
+            if state == "done":
+                continue
+            if state != "missing":  # an interrupted or failed run starts again from scratch
+                bar.write(f"[sweep] {cell.label} {cell.agent} seed {cell.seed}: {state}; "
+                          "running it again")
+                shutil.rmtree(protocol.run_dir)
+            bar.set_postfix_str(f"{cell.label} {cell.agent} seed {cell.seed}")
 
-        def on_line(line: str, cell: Cell = cell) -> None:
-            if line.startswith("[eval] round"):
-                bar.set_postfix_str(f"{cell.label} {cell.agent} s{cell.seed} | " +
-                                    line.split("|")[1].strip())
+            def on_line(line: str, cell: Cell = cell) -> None:
+                if line.startswith("[eval] round"):
+                    bar.set_postfix_str(f"{cell.label} {cell.agent} s{cell.seed} | " +
+                                        line.split("|")[1].strip())
 
-        code = runner(protocol, on_line)
-        counts["ran"] += 1
-        if cell_state(protocol) != "done":
-            counts["failed"] += 1
-        bar.write(result_line(cell, protocol, code))
-        bar.update(1)
+            code = runner(protocol, on_line)
+            counts["ran"] += 1
+            if cell_state(protocol) != "done":
+                counts["failed"] += 1
+            bar.write(result_line(cell, protocol, code))
+            bar.update(1)
     bar.close()
     return counts
 
@@ -427,8 +439,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("\nsweep: interrupted; call it again to resume", file=sys.stderr)
         return 130
+    busy = f", {counts['busy']} running in another sweep" if counts["busy"] else ""
     print(f"[sweep] {grid.name}: {counts['done']} cells were done, ran {counts['ran']} "
-          f"({counts['failed']} failed) in {format_duration(time.monotonic() - start)}; "
+          f"({counts['failed']} failed{busy}) in {format_duration(time.monotonic() - start)}; "
           f"report: ./myoe run myoe_lab report {root}", flush=True)
     return 1 if counts["failed"] else 0
 
