@@ -3,6 +3,9 @@
 import argparse
 import dataclasses
 import json
+import os
+import signal
+import sys
 from pathlib import Path
 
 import pytest
@@ -181,3 +184,37 @@ def test_shipped_metaworld_grid():
     assert {"myoe", "dreamer_bc", "mbc", "ppo_bc"} <= set(grid.agents)
     assert len(grid.seeds) >= 2
 
+
+
+CHILD = """
+import signal, sys, time
+from pathlib import Path
+def stop(*_):
+    Path(sys.argv[1], "run.json").write_text("{}")  # what evaluate writes when told to stop
+    print("stopped", flush=True)
+    sys.exit(0)
+signal.signal(signal.SIGTERM, stop)
+print("round 1", flush=True)
+time.sleep(60)
+"""
+
+
+def test_sigterm_to_the_sweep_lets_the_running_cell_write_its_results(tmp_path):
+    grid = sweep.grid_from_dict(GRID)
+    protocol = grid.protocol_for(grid.cells()[0], tmp_path)
+    lines = []
+
+    def on_line(line: str) -> None:
+        lines.append(line)
+        if line == "round 1":  # as `kill <sweep>` would, while the cell runs
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    argv = [sys.executable, "-c", CHILD, protocol.run_dir]
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt):  # the sweep then stops as on Ctrl-C
+        sweep.run_subprocess(protocol, on_line, argv=argv)
+    assert lines == ["round 1", "stopped"]
+    assert (Path(protocol.run_dir) / "run.json").exists()
+    # the log holds every line, written as it came
+    assert (Path(protocol.run_dir) / "evaluate.log").read_text() == "round 1\nstopped\n"
+    assert signal.getsignal(signal.SIGTERM) == before  # the sweep's handler is gone again

@@ -36,8 +36,10 @@ import json
 import math
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -212,26 +214,45 @@ def evaluate_argv(protocol: Protocol) -> list[str]:
     return argv
 
 
-def run_subprocess(protocol: Protocol, on_line: Callable[[str], None]) -> int:
-    """Run one cell's `evaluate` in a child process; its output goes to <run_dir>/evaluate.log
-    and, line by line, to `on_line`. Returns the exit code."""
+def run_subprocess(protocol: Protocol, on_line: Callable[[str], None],
+                   argv: list[str] | None = None) -> int:
+    """Run one cell's `evaluate` (or `argv`) in a child process; its output goes to
+    <run_dir>/evaluate.log, line by line as it comes, and to `on_line`. Returns the exit code.
+    SIGTERM to the sweep is passed on to the child, which stops and writes what it has
+    (run.json marked interrupted, results.csv), and then ends the sweep as Ctrl-C does
+    (KeyboardInterrupt); without this the child died with the sweep (die_with_parent)
+    before writing anything."""
     run_dir = Path(protocol.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
-    with open(run_dir / "evaluate.log", "a") as log:
+    with open(run_dir / "evaluate.log", "a", buffering=1) as log:
         # evaluate (and through it its graph) dies with the sweep, however the sweep ends.
         # Started from the thread that waits for it (run_sweep's, the main thread).
-        proc = subprocess.Popen(evaluate_argv(protocol), stdout=subprocess.PIPE,
+        proc = subprocess.Popen(argv or evaluate_argv(protocol), stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, text=True, env=env,
                                 preexec_fn=die_with_parent())
+        terminated = []
+
+        def pass_on(signum, _frame) -> None:
+            terminated.append(signum)
+            proc.send_signal(signal.SIGTERM)
+
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGTERM, pass_on) if main else None
         try:
             for line in proc.stdout:
                 log.write(line)
                 on_line(line.rstrip("\n"))
+            code = proc.wait()
         except KeyboardInterrupt:  # the child got the SIGINT too: let it stop its graph
             proc.wait()
             raise
-        return proc.wait()
+        finally:
+            if main:
+                signal.signal(signal.SIGTERM, previous)
+    if terminated:
+        raise KeyboardInterrupt
+    return code
 
 
 def estimate_s(protocol: Protocol, steps_per_s: float) -> float:
