@@ -261,7 +261,9 @@ def _interrupt_on_signals() -> dict:
 
 
 def write_results(p: Protocol, run_dir: Path, progress: Progress, dead, codes,
-                  interrupted: bool, node_stats: dict | None = None) -> dict:
+                  interrupted: bool, node_stats: dict | None = None,
+                  extra: dict | None = None) -> dict:
+    """results.csv and run.json; `extra` adds to (or replaces) run.json's figures."""
     episode_log.write_csv(progress.rows, run_dir / "results.csv")
     last, count = episode_log.last_n_success(progress.rows, p.last_n)
     summary = {
@@ -274,6 +276,7 @@ def write_results(p: Protocol, run_dir: Path, progress: Progress, dead, codes,
         "failed_node": dead.name if dead is not None else None, "interrupted": interrupted,
         **ratio_summary((node_stats or {}).get("replay", {}), (node_stats or {}).get("actor", {}),
                         progress.train_steps),
+        **(extra or {}),
     }
     (run_dir / "run.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     if dead is not None:

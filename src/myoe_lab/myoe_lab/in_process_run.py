@@ -20,7 +20,6 @@ ran which way).
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import tempfile
@@ -119,13 +118,9 @@ def run(p) -> tuple[Path, dict]:
             metrics.close()
             env.close()
     online = agent.step - learner.counters["pretrain_updates"]
-    summary = write_results(p, run_dir, progress, None, {}, interrupted)
-    per_update = (agent.config.runtime.batch_size * agent.config.runtime.sequence_length /
-                  agent.config.runtime.train_ratio)
-    summary.update({
+    summary = write_results(p, run_dir, progress, None, {}, interrupted, extra={
         "runner": ACTOR, "updates": int(agent.step),
         "pretrain_updates": int(learner.counters["pretrain_updates"]),
         "updates_per_env_step": round(online / max(progress.train_steps, 1), 5),
-        "configured_updates_per_env_step": round(1.0 / per_update, 5)})
-    (run_dir / "run.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+        "configured_updates_per_env_step": round(1.0 / learner.env_steps_per_update, 5)})
     return run_dir, summary

@@ -343,7 +343,9 @@ def run_sweep(grid: Grid, root: Path,
     counts = {"done": done, "ran": 0, "failed": 0, "busy": 0}
     bar = tqdm(total=len(planned), initial=done, desc=f"sweep {grid.name}", unit="run",
                file=sys.stdout, dynamic_ncols=True)
-    for cell, protocol, _ in planned:
+    for cell, protocol, planned_state in planned:
+        if planned_state == "done":  # counted above; a finished cell stays finished
+            continue
         with CellLock(root / LOCKS / f"{cell.label}-{cell.agent}-seed{cell.seed}.lock") as held:
             if not held:  # another sweep on this root is running it
                 bar.write(f"[sweep] {cell.label} {cell.agent} seed {cell.seed}: running in "

@@ -280,11 +280,16 @@ class LearnerLoop:
 
     # --- the in-process cadence -------------------------------------------------------------
 
+    @property
+    def env_steps_per_update(self) -> float:
+        """Env steps one update pays for at the config's train ratio (replayed steps per env
+        step): batch x length / ratio."""
+        runtime = self.agent.config.runtime
+        return runtime.batch_size * runtime.sequence_length / runtime.train_ratio
+
     def owe(self, env_steps: int) -> None:
         """Owe the updates the config's train ratio asks for `env_steps` new env steps."""
-        runtime = self.agent.config.runtime
-        per_update = runtime.batch_size * runtime.sequence_length / runtime.train_ratio
-        self._owed += env_steps / per_update
+        self._owed += env_steps / self.env_steps_per_update
 
     def train_owed(self) -> int:
         """Do the whole updates owed, sampling in this thread; how many were done."""
