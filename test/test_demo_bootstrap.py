@@ -266,3 +266,25 @@ def test_the_policy_term_ramps_in_after_pretraining():
     assert all(torch.equal(after[k], v) for k, v in before.items())
     assert Agent(load_config("tiny", "myoe", {"runtime.policy_warmup": 0}), SPEC).policy_ramp() \
         == 1.0
+
+
+def test_positive_mask_also_clones_the_agents_own_successful_steps():
+    """behaviour.expert_mask "positive": eq. 13c's mask covers the steps with rho > 0 of the
+    agent's own episodes beside the expert ones (as MBC clones them); "expert" (the paper's)
+    only the expert steps."""
+    batch = random_batch(SPEC, 8, 16, expert_fraction=0.3, seed=5)
+    fractions, losses = {}, {}
+    for mask in ("expert", "positive"):
+        agent = Agent(load_config("tiny", "myoe", {"behaviour.expert_mask": mask,
+                                                   "behaviour.expert_norm": "batch"}),
+                      SPEC, seed=0)
+        tensors = agent._batch_tensors(batch)
+        out, metrics = agent.model.losses(tensors, torch.Generator().manual_seed(0))
+        fractions[mask], losses[mask] = float(metrics["expert_fraction"]), float(out["expert"])
+    rows = ~batch["is_last"]
+    expert = (batch["is_expert"] & rows).mean()
+    positive = ((batch["is_expert"] | (batch["rho"] > 0)) & rows).mean()
+    assert 0.0 < expert < positive < 1.0
+    assert fractions["expert"] == pytest.approx(expert)
+    assert fractions["positive"] == pytest.approx(positive)
+    assert losses["positive"] > losses["expert"]  # more rows summed over the same count
