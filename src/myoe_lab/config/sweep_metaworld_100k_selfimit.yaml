@@ -2,9 +2,10 @@
 # clones the steps of its own successful episodes (behaviour.expert_mask: positive), as MBC
 # clones them, with every other setting of the 100k table. The question it answers: does
 # MYOE fall behind MBC at 100k because, with the paper's mask, it learns from its own
-# successes only through the imagined advantage?
+# successes only through the imagined advantage? (MBC is in sweep_metaworld_100k.yaml: it
+# always clones its own successes, so its cells there are its cells here.)
 name: metaworld-100k-selfimit
-agents: [myoe]
+agents: [myoe, dreamer_bc]  # Drm-BC with the same mask: what the preference regret adds
 seeds: [0, 1]
 protocol:
   robot: metaworld
