@@ -13,6 +13,7 @@ import yaml
 
 from myoe_lab import evaluate, sweep
 from myoe_lab.cell_lock import CellLock
+from myoe_lab.grid_yaml import load_grid_yaml
 
 GRID = {"name": "t", "agents": ["myoe", "mbc"], "seeds": [0, 1],
         "protocol": {"env_steps": 3000, "minutes": 2, "preset": "tiny"},
@@ -218,3 +219,35 @@ def test_sigterm_to_the_sweep_lets_the_running_cell_write_its_results(tmp_path):
     # the log holds every line, written as it came
     assert (Path(protocol.run_dir) / "evaluate.log").read_text() == "round 1\nstopped\n"
     assert signal.getsignal(signal.SIGTERM) == before  # the sweep's handler is gone again
+
+
+def test_a_variant_grid_states_only_what_it_changes_on_its_base(tmp_path):
+    base = dict(GRID, protocol=dict(GRID["protocol"], config_overrides={"a.b": 1, "c.d": 2}))
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    (tmp_path / "variant.yaml").write_text(yaml.safe_dump(
+        {"base": "base.yaml", "name": "variant", "agents": ["mbc"],
+         "protocol": {"minutes": 9.0, "config_overrides": {"c.d": 3, "e.f": 4}}}))
+    data = load_grid_yaml(tmp_path / "variant.yaml", sweep.resolve_config)
+    grid = sweep.grid_from_dict(data)
+    assert grid.name == "variant" and grid.agents == ["mbc"]           # replaced
+    assert grid.seeds == GRID["seeds"] and len(grid.tasks) == len(GRID["tasks"])  # inherited
+    assert grid.protocol["minutes"] == 9.0
+    assert grid.protocol["env_steps"] == GRID["protocol"]["env_steps"]
+    assert grid.protocol["config_overrides"] == {"a.b": 1, "c.d": 3, "e.f": 4}
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump({"base": "variant.yaml", **GRID}))
+    with pytest.raises(ValueError, match="cycle"):
+        load_grid_yaml(tmp_path / "variant.yaml", sweep.resolve_config)
+
+
+def test_shipped_selfimit_grid_is_the_100k_grid_with_the_positive_mask():
+    config = Path(__file__).parents[1] / "src/myoe_lab/config"
+    table_yaml = (config / "sweep_metaworld_100k.yaml").read_text()
+    table = sweep.grid_from_dict(yaml.safe_load(table_yaml))
+    variant = sweep.grid_from_dict(
+        load_grid_yaml(config / "sweep_metaworld_100k_selfimit.yaml", sweep.resolve_config))
+    assert variant.tasks == table.tasks and variant.seeds == table.seeds
+    overrides = dict(variant.protocol["config_overrides"])
+    assert overrides.pop("behaviour.expert_mask") == "positive"
+    assert overrides == table.protocol["config_overrides"]
+    assert {k: v for k, v in variant.protocol.items() if k != "config_overrides"} == \
+        {k: v for k, v in table.protocol.items() if k != "config_overrides"}

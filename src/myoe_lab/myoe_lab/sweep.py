@@ -16,7 +16,8 @@ ROS_DOMAIN_ID of its own, so its graphs never meet another one on this machine (
 start if nodes are already running there, naming them), and gives its nodes one torch thread
 each unless told otherwise (--torch-threads). The runs, and their nodes, die with the sweep.
 
-A grid YAML (a path or a file in myoe_lab's config/); `config_overrides` may be a mapping:
+A grid YAML (a path or a file in myoe_lab's config/); `config_overrides` may be a mapping, and
+a `base:` key names the grid a variant changes (myoe_lab/grid_yaml.py):
 
   name: metaworld
   agents: [myoe, dreamer_bc, mbc, ppo_bc]
@@ -52,6 +53,7 @@ from myoe_agent.tools import launch
 from myoe_agent.tools.child_process import die_with_parent
 from myoe_lab.cell_lock import CellLock
 from myoe_lab.evaluate import Protocol
+from myoe_lab.grid_yaml import load_grid_yaml
 from myoe_robot_interface.ros_domain import claim_domain_id
 
 PER_CELL = ("task", "agent", "seed", "demo_noise", "run_dir")  # set by the grid, not protocol
@@ -387,7 +389,7 @@ def grid_from_args(args: argparse.Namespace) -> Grid:
     """The YAML's grid (if any) with the command line's settings on top."""
     data: dict[str, Any] = {}
     if args.config:
-        data = yaml.safe_load(resolve_config(args.config).read_text()) or {}
+        data = load_grid_yaml(resolve_config(args.config), resolve_config)
     if args.name:
         data["name"] = args.name
     if args.tasks:
