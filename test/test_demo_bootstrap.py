@@ -10,7 +10,7 @@ import torch
 from myoe_agent.core.agent import Agent
 from myoe_agent.core.config import load_config
 from myoe_agent.core.demo_mix import demo_rows, mix_demos
-from myoe_agent.core.distributions import symlog
+from myoe_agent.core.distributions import BoundedNormal, symlog
 from myoe_agent.core.train_loop import (
     collect_episode,
     expert_policy,
@@ -288,3 +288,46 @@ def test_positive_mask_also_clones_the_agents_own_successful_steps():
     assert fractions["expert"] == pytest.approx(expert)
     assert fractions["positive"] == pytest.approx(positive)
     assert losses["positive"] > losses["expert"]  # more rows summed over the same count
+
+
+def test_clipped_mean_is_the_mean_of_the_clipped_samples():
+    raw = torch.tensor([[0.0, 0.0], [3.0, -1.0], [-0.5, 2.0], [1.2, -4.0]])  # tanh mean, std
+    dist = BoundedNormal(raw)
+    samples = dist.mean + dist.std * torch.randn((200_000,) + raw.shape[:1] + (1,),
+                                                 generator=torch.Generator().manual_seed(0))
+    torch.testing.assert_close(dist.clipped_mean(), samples.clamp(-1, 1).mean(0),
+                               atol=4e-3, rtol=0.0)
+
+
+@pytest.mark.parametrize("clip", [False, True])
+def test_expert_clip_keeps_the_mean_that_cloning_its_own_clipped_actions_shrinks(clip):
+    """behaviour.expert_clip: the mean fitted to the agent's own emitted (clipped) actions, as
+    the positive mask clones them, is the mean they came from; without it, a smaller one."""
+    agent = Agent(load_config("tiny", "myoe", {"behaviour.expert_clip": clip}), SPEC, seed=0)
+    assert not agent.config.behaviour.expert_sample  # the bootstrap recipe's mean
+    ac, rng = agent.model.ac, torch.Generator().manual_seed(1)
+    feat = torch.randn(64, agent.model.wm.policy_size, generator=rng)
+    optim = torch.optim.Adam(ac.policy.parameters(), lr=3e-3)
+    true_mean = 0.7
+    for _ in range(400):
+        with torch.no_grad():  # the agent's own actions: N(0.7, its std), clipped on emission
+            std = ac.dist(feat).std
+            emitted = (true_mean + std * torch.randn(std.shape, generator=rng)).clamp(-1, 1)
+        loss = ac.expert_loss(feat, emitted, torch.ones(64), rng).mean()
+        optim.zero_grad()
+        loss.backward()
+        optim.step()
+    with torch.no_grad():
+        dist = ac.dist(feat)
+        fitted, std = float(dist.mode().mean()), float(dist.std.mean())
+    assert std > 0.5, std  # wide, as exploration starts: where the clipping matters
+    if clip:
+        assert fitted == pytest.approx(true_mean, abs=0.05), fitted
+    else:
+        assert fitted < true_mean - 0.1, fitted  # E[clip(a)]: 0.49 at std 0.89
+
+
+def test_expert_clip_is_refused_where_it_has_no_meaning():
+    with pytest.raises(ValueError, match="expert_clip"):
+        load_config("tiny", "myoe", {"behaviour.expert_clip": True,
+                                     "behaviour.expert_loss": "nll"})

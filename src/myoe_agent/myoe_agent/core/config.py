@@ -150,6 +150,12 @@ class BehaviourConfig:
     # eq. 13c's distance: "mse" (paper: ||a - a*||^2), "nll" (-log pi(a* | s), as MBC's), or
     # "mse_std" (mse for the mean, the std fitted by likelihood around the stopped mean)
     expert_loss: str = "mse"
+    # beyond the paper: the mse compares the action the agent emits, clipped to its range (a
+    # sample clipped, or for the mean E[clip(a)] under the policy with its std stopped), so that
+    # cloning the agent's own clipped actions (expert_mask: positive) does not pull its mean
+    # towards 0: with std s, clipped samples of a mean 1 average 1 - 0.4 s (0.64 at the
+    # initial std), and a mean fitted to them shrinks with every generation
+    expert_clip: bool = False
     # eq. 13c's average: "batch" (paper and reference: the mean over every row, so the term's
     # weight is beta x the batch's expert fraction) or "mask" (over the masked rows, as MBC)
     expert_norm: str = "batch"
@@ -401,6 +407,9 @@ def _validate(c: AgentConfig) -> None:
     _check_choice("behaviour.expert_mask", c.behaviour.expert_mask, ("expert", "positive"))
     _check_choice("behaviour.expert_norm", c.behaviour.expert_norm, ("batch", "mask"))
     _check_choice("behaviour.expert_loss", c.behaviour.expert_loss, ("mse", "nll", "mse_std"))
+    if c.behaviour.expert_clip and c.behaviour.expert_loss != "mse":
+        raise ValueError("behaviour.expert_clip applies to expert_loss mse only, got "
+                         f"{c.behaviour.expert_loss!r}")
     if c.runtime.policy_warmup < 0:
         raise ValueError(f"runtime.policy_warmup must be >= 0, got {c.runtime.policy_warmup}")
     if c.runtime.pretrain_updates < 0 or not 0.0 <= c.runtime.demo_fraction < 1.0:

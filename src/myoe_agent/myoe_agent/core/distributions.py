@@ -165,6 +165,14 @@ class LatentSpace:
         return self.flat(self.dist(raw).sample_with(noise))
 
 
+def _normal_cdf(z: Tensor) -> Tensor:
+    return 0.5 * (1.0 + torch.erf(z / math.sqrt(2.0)))
+
+
+def _normal_pdf(z: Tensor) -> Tensor:
+    return torch.exp(-0.5 * z ** 2) / math.sqrt(2.0 * math.pi)
+
+
 class BoundedNormal:
     """The policy: a Normal whose mean is squashed to [-1, 1] and whose std is bounded
     (DreamerV3's bounded normal). Samples are not clipped; the agent clips what it emits."""
@@ -183,6 +191,15 @@ class BoundedNormal:
 
     def mode(self) -> Tensor:
         return self.mean
+
+    def clipped_mean(self, std: Tensor | None = None) -> Tensor:
+        """E[clip(a, -1, 1)] for a ~ N(mean, std^2), in closed form: the mean of the actions
+        the agent emits, which the agent clips (`std` replaces the policy's, e.g. detached)."""
+        std = self.std if std is None else std
+        lo, hi = (-1.0 - self.mean) / std, (1.0 - self.mean) / std
+        cdf_lo, cdf_hi = _normal_cdf(lo), _normal_cdf(hi)
+        return (-cdf_lo + (1.0 - cdf_hi) + self.mean * (cdf_hi - cdf_lo)
+                + std * (_normal_pdf(lo) - _normal_pdf(hi)))
 
     def log_prob(self, value: Tensor) -> Tensor:
         z = (value.float() - self.mean) / self.std
