@@ -313,7 +313,7 @@ def test_expert_clip_keeps_the_mean_that_cloning_its_own_clipped_actions_shrinks
         with torch.no_grad():  # the agent's own actions: N(0.7, its std), clipped on emission
             std = ac.dist(feat).std
             emitted = (true_mean + std * torch.randn(std.shape, generator=rng)).clamp(-1, 1)
-        loss = ac.expert_loss(feat, emitted, torch.ones(64), rng).mean()
+        loss = ac.expert_loss(feat, emitted, torch.ones(64), rng, own=torch.ones(64)).mean()
         optim.zero_grad()
         loss.backward()
         optim.step()
@@ -325,6 +325,22 @@ def test_expert_clip_keeps_the_mean_that_cloning_its_own_clipped_actions_shrinks
         assert fitted == pytest.approx(true_mean, abs=0.05), fitted
     else:
         assert fitted < true_mean - 0.1, fitted  # E[clip(a)]: 0.49 at std 0.89
+
+
+def test_expert_clip_changes_the_own_rows_and_leaves_the_demo_rows_as_they_were():
+    batch = random_batch(SPEC, 8, 16, expert_fraction=0.3, seed=4)  # own rows: rho > 0
+    demos_only = dict(batch, rho=np.where(np.asarray(batch["is_expert"]), 1.0, 0.0))
+    out = {}
+    for clip in (False, True):
+        agent = Agent(load_config("tiny", "myoe", {"behaviour.expert_clip": clip,
+                                                   "behaviour.expert_mask": "positive"}),
+                      SPEC, seed=0)
+        for name, rows in (("own", batch), ("demos", demos_only)):
+            losses, _ = agent.model.losses(agent._batch_tensors(rows),
+                                           torch.Generator().manual_seed(0))
+            out[name, clip] = float(losses["expert"].detach())
+    assert out["demos", True] == pytest.approx(out["demos", False], rel=1e-6)
+    assert out["own", True] != pytest.approx(out["own", False], rel=1e-3)
 
 
 def test_expert_clip_is_refused_where_it_has_no_meaning():

@@ -182,21 +182,24 @@ class ActorCritic(nn.Module):
         return loss, metrics
 
     def expert_loss(self, feat: Tensor, action: Tensor, mask: Tensor,
-                    generator: torch.Generator | None) -> Tensor:
+                    generator: torch.Generator | None, own: Tensor | None = None) -> Tensor:
         """beta m_t ||a_t - a*_t||^2 (eq. 13c, as a loss; beta applied by the caller), a_t a
-        reparameterised sample of pi (paper) or its mean, or with behaviour.expert_clip the
-        action as the agent emits it (the sample clipped; for the mean, E[clip(a)] with the
-        std stopped); or -log pi(a*_t | s_t) ("nll"); or "mse_std": the mean's squared error,
-        and the std by the likelihood of a*_t around the stopped mean, so that the std, which
-        the mean's error alone never trains, becomes the clone's own miss and exploration
-        starts around the clone instead of at the initial std (0.89 of the [-1, 1] range)."""
+        reparameterised sample of pi (paper) or its mean; or -log pi(a*_t | s_t) ("nll"); or
+        "mse_std": the mean's squared error, and the std by the likelihood of a*_t around the
+        stopped mean, so that the std, which the mean's error alone never trains, becomes the
+        clone's own miss and exploration starts around the clone instead of at the initial
+        std (0.89 of the [-1, 1] range). With behaviour.expert_clip, on the `own` rows (the
+        agent's own sampled actions, clipped as it emitted them) a_t is the action as the
+        agent emits it: the sample clipped, or for the mean E[clip(a)] under the policy with
+        its std stopped; a demo's action, emitted without noise, keeps the plain form."""
         dist, kind, target = self.dist(feat), self.cfg.expert_loss, action.float()
         if kind == "nll":
             return mask * -dist.log_prob(target)
         sample = self.cfg.expert_sample and kind == "mse"
         pred = dist.sample(generator) if sample else dist.mode()
-        if self.cfg.expert_clip:  # the emitted action's error (option; mse only)
-            pred = pred.clamp(-1.0, 1.0) if sample else dist.clipped_mean(dist.std.detach())
+        if self.cfg.expert_clip and own is not None:  # the emitted action's error (mse only)
+            emitted = pred.clamp(-1.0, 1.0) if sample else dist.clipped_mean(dist.std.detach())
+            pred = torch.where(own.bool().unsqueeze(-1), emitted, pred)
         loss = ((pred - target) ** 2).sum(-1)
         if kind == "mse_std":  # the std fitted to the stopped mean's miss
             miss = (target - pred.detach()) / dist.std

@@ -150,11 +150,12 @@ class BehaviourConfig:
     # eq. 13c's distance: "mse" (paper: ||a - a*||^2), "nll" (-log pi(a* | s), as MBC's), or
     # "mse_std" (mse for the mean, the std fitted by likelihood around the stopped mean)
     expert_loss: str = "mse"
-    # beyond the paper: the mse compares the action the agent emits, clipped to its range (a
-    # sample clipped, or for the mean E[clip(a)] under the policy with its std stopped), so that
-    # cloning the agent's own clipped actions (expert_mask: positive) does not pull its mean
-    # towards 0: with std s, clipped samples of a mean 1 average 1 - 0.4 s (0.64 at the
-    # initial std), and a mean fitted to them shrinks with every generation
+    # beyond the paper: on the agent's own rows (expert_mask: positive) the mse compares the
+    # action as the agent emits it, clipped to its range (a sample clipped, or for the mean
+    # E[clip(a)] under the policy with its std stopped), so that cloning its own clipped
+    # actions does not pull its mean towards 0: with std s, clipped samples of a mean 1 average
+    # 1 - 0.4 s (0.64 at the initial std), and a mean fitted to them shrinks with every
+    # generation. Demo rows (noise-free expert actions) keep the plain mse.
     expert_clip: bool = False
     # eq. 13c's average: "batch" (paper and reference: the mean over every row, so the term's
     # weight is beta x the batch's expert fraction) or "mask" (over the masked rows, as MBC)

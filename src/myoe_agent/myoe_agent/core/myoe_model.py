@@ -93,7 +93,8 @@ class MYOEModel(nn.Module):
         if not self.cfg.behaviour.bc_grad_to_model:
             feat = feat.detach()
         mask = self._expert_mask(batch)
-        per_row = self.ac.expert_loss(feat, batch["action"], mask, generator)
+        own = mask.bool() & ~batch["is_expert"]  # the agent's own steps (expert_mask positive)
+        per_row = self.ac.expert_loss(feat, batch["action"], mask, generator, own)
         # eq. 13c averaged over every row (paper) or over the masked rows only
         norm = mask.sum().clamp(min=1.0) if self.cfg.behaviour.expert_norm == "mask" \
             else mask.numel()
