@@ -6,9 +6,9 @@
   protocol:
     config_overrides: {behaviour.expert_mask: positive}
 
-The variant's keys replace the base's, except `protocol`, merged key by key, and inside it
-`config_overrides`, merged key by key when both are mappings: so a variant states only what it
-changes, and a change to the base's grid reaches it. A base may have a base of its own.
+The variant's keys replace the base's, except mappings (`protocol`, and inside it a mapping
+`config_overrides`), which merge key by key: so a variant states only what it changes, and a
+change to the base's grid reaches it. A base may have a base of its own.
 """
 
 from __future__ import annotations
@@ -21,21 +21,13 @@ import yaml
 
 
 def merge_grid(base: dict[str, Any], variant: dict[str, Any]) -> dict[str, Any]:
-    """The variant's grid on top of its base's (see the module docstring)."""
+    """The variant's grid on top of its base's: a mapping in both merges key by key, any
+    other value of the variant replaces the base's."""
     merged = dict(base)
     for key, value in variant.items():
-        if key == "protocol" and isinstance(value, dict) and isinstance(base.get(key), dict):
-            protocol = dict(base[key])
-            for pkey, pvalue in value.items():
-                old = protocol.get(pkey)
-                both_maps = isinstance(old, dict) and isinstance(pvalue, dict)
-                if pkey == "config_overrides" and both_maps:
-                    protocol[pkey] = {**old, **pvalue}
-                else:
-                    protocol[pkey] = pvalue
-            merged[key] = protocol
-        else:
-            merged[key] = value
+        old = merged.get(key)
+        both_maps = isinstance(old, dict) and isinstance(value, dict)
+        merged[key] = merge_grid(old, value) if both_maps else value
     return merged
 
 
