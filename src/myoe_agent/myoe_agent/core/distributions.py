@@ -165,10 +165,6 @@ class LatentSpace:
         return self.flat(self.dist(raw).sample_with(noise))
 
 
-def _normal_cdf(z: Tensor) -> Tensor:
-    return 0.5 * (1.0 + torch.erf(z / math.sqrt(2.0)))
-
-
 def _normal_pdf(z: Tensor) -> Tensor:
     return torch.exp(-0.5 * z ** 2) / math.sqrt(2.0 * math.pi)
 
@@ -197,7 +193,7 @@ class BoundedNormal:
         the agent emits, which the agent clips (`std` replaces the policy's, e.g. detached)."""
         std = self.std if std is None else std
         lo, hi = (-1.0 - self.mean) / std, (1.0 - self.mean) / std
-        cdf_lo, cdf_hi = _normal_cdf(lo), _normal_cdf(hi)
+        cdf_lo, cdf_hi = torch.special.ndtr(lo), torch.special.ndtr(hi)
         return (-cdf_lo + (1.0 - cdf_hi) + self.mean * (cdf_hi - cdf_lo)
                 + std * (_normal_pdf(lo) - _normal_pdf(hi)))
 
