@@ -33,6 +33,10 @@ class FakeAgent:
         assert batch["state"].shape == (1, 3) and batch["is_first"].shape == (1,)
         return np.full((1, 2), 0.5, np.float32), {"t": 0 if state is None else state["t"] + 1}
 
+    def act_drawn(self, batch, state, mode):  # as core.agent: the action, it as drawn, state
+        action, state = self.act(batch, state, mode)
+        return action, action, state
+
     def load_acting_weights(self, tensors) -> None:
         if "policy.w" not in tensors:
             raise ValueError("lacks policy.w")
@@ -101,6 +105,23 @@ def test_an_episode_ends_with_its_id_counts_and_one_final_chunk(closing):
     assert loop.inserts_in_flight == 1
     run_episode(loop, episode_id=8)
     assert loop.counts["env_steps"] == 2 * STEPS and loop.counts["train_episodes"] == 2
+
+
+class WideAgent(FakeAgent):
+    """Draws beyond the bounds ([-1, 1] here), as a wide Normal does; emits the draw clipped."""
+
+    def act_drawn(self, batch, state, mode):
+        drawn = np.array([[1.7, -0.3]], np.float32)
+        return SPEC.clip_action(drawn), drawn, state
+
+
+def test_the_episode_keeps_the_action_as_drawn_and_the_robot_gets_it_clipped(closing):
+    loop = ActorLoop(WideAgent(), SPEC, ActorSettings(wait_for_weights=False), Log(), Clock())
+    closing(loop)
+    outs = run_episode(loop, episode_id=1)
+    np.testing.assert_array_equal(outs[0].action, np.float32([1.0, -0.3]))
+    np.testing.assert_array_equal(outs[-1].chunks[0].columns["action"][:-1],
+                                  np.float32([[1.7, -0.3]] * STEPS))
 
 
 def test_long_episodes_go_in_chunks_of_chunk_length(closing):

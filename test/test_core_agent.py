@@ -37,6 +37,19 @@ def test_act_gives_actions_within_bounds_and_eval_is_deterministic(name):
 
 
 @pytest.mark.parametrize("name", sorted(AGENTS))
+def test_act_drawn_gives_the_sample_before_the_clip_to_the_bounds(name):
+    """The action an episode keeps is the policy's draw; the one emitted is it clipped to the
+    spec's bounds. An untrained policy's std is wide, so of 256 draws some fall outside."""
+    agent = make_agent(name)
+    action, drawn, _ = agent.act_drawn(observation(batch=256), None, "train")
+    np.testing.assert_array_equal(action, SPEC.clip_action(drawn))
+    if name != "mbc_vae":  # the VAE acts on its decoder's mode, within the bounds
+        assert (drawn != action).any()
+    moded, moded_drawn, _ = agent.act_drawn(observation(batch=256), None, "eval")
+    np.testing.assert_array_equal(moded, moded_drawn)  # the mode lies within the bounds
+
+
+@pytest.mark.parametrize("name", sorted(AGENTS))
 def test_one_pass_acts_each_row_in_its_own_mode(name):
     """A batch of envs where some evaluate (core.explore): the eval rows are the policy's
     deterministic actions, the train rows sampled, all in one agent.act."""

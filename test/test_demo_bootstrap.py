@@ -347,3 +347,35 @@ def test_expert_clip_is_refused_where_it_has_no_meaning():
     with pytest.raises(ValueError, match="expert_clip"):
         load_config("tiny", "myoe", {"behaviour.expert_clip": True,
                                      "behaviour.expert_loss": "nll"})
+
+
+@pytest.mark.parametrize("drawn", [False, True])
+def test_expert_drawn_fits_the_own_rows_to_the_actions_as_drawn(drawn):
+    """behaviour.expert_drawn: on the agent's own rows the expert term's target is the action
+    as the policy drew it (episodes keep it so; beyond the robot's bounds where the sample
+    fell there), on the demo rows the action as stored; without it, the action clipped."""
+    batch = random_batch(SPEC, 8, 16, expert_fraction=0.3, seed=4)
+    own = ~np.asarray(batch["is_expert"])
+    low, high = np.asarray(SPEC.action_low), np.asarray(SPEC.action_high)
+    beyond = np.where(own[..., None], high + 0.5 * (high - low), batch["action"])  # 1.5 x range
+    at_bound = np.where(own[..., None], high, batch["action"])
+    agent = Agent(load_config("tiny", "myoe", {"behaviour.expert_drawn": drawn,
+                                               "behaviour.expert_mask": "positive"}),
+                  SPEC, seed=0)
+    out = {}
+    for name, action in (("beyond", beyond), ("at_bound", at_bound)):
+        rows = dict(batch, action=action.astype(np.float32), rho=np.ones_like(batch["rho"]))
+        tensors = agent._batch_tensors(rows)
+        assert float(tensors["action"].max()) == 1.0  # every model sees the clipped action
+        losses, _ = agent.model.losses(tensors, torch.Generator().manual_seed(0))
+        out[name] = float(losses["expert"].detach())
+    if drawn:  # own targets 2.0 (normalised) against a tanh mean below 1: a larger miss
+        assert out["beyond"] > out["at_bound"] + 0.5, out
+    else:
+        assert out["beyond"] == pytest.approx(out["at_bound"], rel=1e-6)
+
+
+def test_expert_drawn_is_refused_beside_expert_clip():
+    with pytest.raises(ValueError, match="expert_drawn"):
+        load_config("tiny", "myoe", {"behaviour.expert_clip": True,
+                                     "behaviour.expert_drawn": True})

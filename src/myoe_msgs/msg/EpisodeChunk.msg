@@ -1,7 +1,8 @@
 # A run of consecutive steps of one episode, from the actor (or the demo loader) to the replay
 # server. Columns are NamedTensors of length T along axis 0: "state", "image/<camera>",
 # "goal", "action", "reward", "success", "is_first", "is_last", "is_terminal".
-# The action at row t is the one taken after observation t (zeros on the last row).
+# The action at row t is the one taken after observation t (zeros on the last row), as the
+# policy drew it: the Action message carried it clipped to the robot's bounds.
 
 std_msgs/Header header
 

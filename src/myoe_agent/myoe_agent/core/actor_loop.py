@@ -3,15 +3,16 @@
 The actor node (nodes/actor.py) turns messages into arrays and calls this loop; the loop never
 touches a message, a topic or a timer. Per robot observation `observe()` adds the row to the
 episode buffer (core.episode_buffer) and, unless it ends the episode, swaps in weights that have
-arrived (core.weight_swap) and answers with an action; it hands over the chunks ready to be sent
-to the replay (all of them in train mode; in eval mode only with `store_eval_episodes`). An
-episode's last observation ends it: it is counted as a train or an eval episode, and the eval
-schedule moves on (after every `eval_interval` train episodes, `eval_episodes` deterministic
-ones).
+arrived (core.weight_swap) and answers with an action (within the robot's bounds; the episode
+keeps the action as the policy drew it, core.agent act_drawn); it hands over the chunks ready
+to be sent to the replay (all of them in train mode; in eval mode only with
+`store_eval_episodes`). An episode's last observation ends it: it is counted as a train or an
+eval episode, and the eval schedule moves on (after every `eval_interval` train episodes,
+`eval_episodes` deterministic ones).
 
 A robot that steps N environments at once (num_envs > 1, a batched sim bridge) goes through
-`observe_batch()`: one row per env, one `agent.act` on the N rows (each env in the mode of its
-own episode, core.env_slot), N actions back. Each env has its own episode buffer and id; an env
+`observe_batch()`: one row per env, one `agent.act_drawn` on the N rows (each env in the mode of
+its own episode, core.env_slot), N actions back. Each env has its own episode buffer and id; an env
 whose episode ends is counted and its episode handed over on its own while the others go on,
 and it starts its next episode (the robot resets it) with the mode the schedule gives then: a
 round of `eval_episodes` is the next that many episodes to start, in whichever envs.
@@ -230,8 +231,8 @@ class ActorLoop:
         batch = {k: np.asarray(v)[None] for k, v in row.items()
                  if k in self.spec.observation_shapes()}
         batch["is_first"] = np.array([bool(row["is_first"])])
-        action, self.state = self.agent.act(batch, self.state, slot.mode)
-        slot.buffer.add_action(action[0])
+        action, drawn, self.state = self.agent.act_drawn(batch, self.state, slot.mode)
+        slot.buffer.add_action(drawn[0])  # the episode keeps the action as drawn
         return StepOut(action=action[0], chunks=self._ready_chunks(slot))
 
     def observe_batch(self, rows: Sequence[Mapping[str, np.ndarray]],
@@ -257,9 +258,10 @@ class ActorLoop:
         batch = {k: np.stack([np.asarray(r[k]) for r in rows])
                  for k in self.spec.observation_shapes()}
         batch["is_first"] = np.array([bool(r["is_first"]) for r in rows])
-        actions, self.state = self.agent.act(batch, self.state, [s.mode for s in self.slots])
+        actions, drawn, self.state = self.agent.act_drawn(batch, self.state,
+                                                          [s.mode for s in self.slots])
         out = BatchOut(actions=actions)
-        for slot, row, action, again in zip(self.slots, rows, actions, repeat):
+        for slot, row, action, again in zip(self.slots, rows, drawn, repeat):
             if again:  # the last observation of an episode already ended, sent again
                 continue
             if row["is_last"]:

@@ -114,6 +114,16 @@ class Agent:
         leading batch dim; train mode samples, eval mode takes the policy's mode. `mode` is one
         for the batch, or one per row (a batch of environments, some evaluating): still one
         forward pass (core.explore)."""
+        action, _, state = self.act_drawn(obs, state, mode)
+        return action, state
+
+    def act_drawn(self, obs: Mapping[str, np.ndarray], state: dict[str, Tensor] | None = None,
+                  mode: str | Sequence[str] = "train"
+                  ) -> tuple[np.ndarray, np.ndarray, dict[str, Tensor]]:
+        """act(), and the action as the policy drew it before it was clipped to the spec's
+        bounds (a sample of the policy's Normal can fall outside them; equal to the action
+        wherever it does not): the one an episode stores, so that a clone of the agent's own
+        steps fits the policy's mean without the clip's pull towards the middle."""
         explore = from_modes(mode if isinstance(mode, str) else tuple(mode), self.device)
         tensors, batch = self._obs_tensors(obs, state is None)
         if not isinstance(mode, str) and len(mode) != batch:
@@ -123,9 +133,12 @@ class Agent:
         if self.model.training:  # a recursive mode switch costs ~1 ms: only when needed
             self.model.eval()
         with torch.no_grad(), self._autocast(self.config.runtime.act_autocast):
-            action, state = self.model.act(tensors, state, explore, self._act_gen)
-        action = self._mid + self._half * action.float()
-        return action.cpu().numpy().astype(np.float32), state
+            drawn, state = self.model.act(tensors, state, explore, self._act_gen)
+        drawn = drawn.float()
+        action = self._mid + self._half * drawn.clamp(-1.0, 1.0)
+        drawn = self._mid + self._half * drawn
+        return (action.cpu().numpy().astype(np.float32), drawn.cpu().numpy().astype(np.float32),
+                state)
 
     def _obs_tensors(self, obs: Mapping[str, np.ndarray],
                      first_default: bool) -> tuple[dict[str, Tensor], int]:
@@ -267,7 +280,10 @@ class Agent:
                 out[key] = torch.from_numpy(value.astype(bool)).to(self.device)
             else:
                 out[key] = self._to_device(value, key)
-        out["action"] = ((out["action"] - self._mid) / self._half).clamp(-1.0, 1.0)
+        # the episode's actions as drawn (core.agent act_drawn); every model sees them clipped
+        # to [-1, 1] as the robot received them, the expert term may read them as drawn
+        out["action_drawn"] = (out["action"] - self._mid) / self._half
+        out["action"] = out["action_drawn"].clamp(-1.0, 1.0)
         # rows past the end of a short episode are padding (replay sampler's `valid` column);
         # every loss averages over real rows only
         valid = batch.get("valid")

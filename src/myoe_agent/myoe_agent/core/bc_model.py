@@ -85,8 +85,7 @@ class BCModel(nn.Module):
         dist = self._dist(feat)
         if self.kind == "vae":
             return dist.mode().clamp(-1.0, 1.0), state
-        action = draw(explore, lambda: dist.sample(generator), dist.mode)
-        return action.clamp(-1.0, 1.0), state
+        return draw(explore, lambda: dist.sample(generator), dist.mode), state  # as drawn
 
     def losses(self, batch: dict[str, Tensor], generator: torch.Generator | None,
                pretrain: bool = False) -> tuple[dict[str, Tensor], dict]:

@@ -157,6 +157,13 @@ class BehaviourConfig:
     # 1 - 0.4 s (0.64 at the initial std), and a mean fitted to them shrinks with every
     # generation. Demo rows (noise-free expert actions) keep the plain mse.
     expert_clip: bool = False
+    # beyond the paper: on the agent's own rows the expert term's target is the action as the
+    # policy drew it, before the agent clipped it to its range (episodes store it so; core.agent
+    # act_drawn). A mean fitted to draws of N(m, s) is m whatever s was, where one fitted to
+    # their clipped values shrinks towards 0, and expert_clip's E[clip(a)] undoes that only
+    # while the policy's std is the one the steps were drawn with (it narrows as it learns).
+    # The world model and every other term still see the clipped action. Not with expert_clip.
+    expert_drawn: bool = False
     # eq. 13c's average: "batch" (paper and reference: the mean over every row, so the term's
     # weight is beta x the batch's expert fraction) or "mask" (over the masked rows, as MBC)
     expert_norm: str = "batch"
@@ -408,6 +415,9 @@ def _validate(c: AgentConfig) -> None:
     _check_choice("behaviour.expert_mask", c.behaviour.expert_mask, ("expert", "positive"))
     _check_choice("behaviour.expert_norm", c.behaviour.expert_norm, ("batch", "mask"))
     _check_choice("behaviour.expert_loss", c.behaviour.expert_loss, ("mse", "nll", "mse_std"))
+    if c.behaviour.expert_clip and c.behaviour.expert_drawn:
+        raise ValueError("behaviour.expert_clip and behaviour.expert_drawn correct the same "
+                         "clip of the agent's own actions two ways; choose one")
     if c.behaviour.expert_clip and c.behaviour.expert_loss != "mse":
         raise ValueError("behaviour.expert_clip applies to expert_loss mse only, got "
                          f"{c.behaviour.expert_loss!r}")

@@ -5,7 +5,9 @@ An episode is a dict of numpy arrays ("columns"), all with the same length T alo
   state        [T, D]     float32   state vector (when the robot has one)
   image/<cam>  [T, H, W, 3] uint8   camera images, upright
   goal         [T, G]     float32   goal vector (when the task has one)
-  action       [T, A]     float32   action taken after observation t (zeros on the last row)
+  action       [T, A]     float32   action taken after observation t (zeros on the last row),
+                                    as the policy drew it: the robot received it clipped to
+                                    its bounds (a demo's is what the robot received)
   reward       [T]        float32   reward received on arriving at observation t (0 at t = 0)
   success      [T]        bool      the task's success signal at t (not latched)
   is_first     [T]        bool      True at t = 0 only

@@ -61,15 +61,16 @@ class MYOEModel(nn.Module):
 
     def act(self, obs: dict[str, Tensor], state: State, explore: Explore,
             generator: torch.Generator | None) -> tuple[Tensor, State]:
-        """The posterior after this observation and the policy's action in [-1, 1]."""
+        """The posterior after this observation and the policy's action as drawn (a sample can
+        fall outside [-1, 1]; core.agent clips what it emits)."""
         embed, query = self.wm.embed(obs)
         prev = {k: v for k, v in state.items() if k != "action"}
         new = self.wm.ssm.observe_step(prev, state["action"], embed, query, obs["is_first"],
                                        generator, sample=explore)
         dist = self.ac.dist(self.wm.policy_features(new, obs))
-        action = draw(explore, lambda: dist.sample(generator), dist.mode).clamp(-1.0, 1.0)
-        new["action"] = action
-        return action, new
+        action = draw(explore, lambda: dist.sample(generator), dist.mode)
+        new["action"] = action.clamp(-1.0, 1.0)  # the world model's input: the emitted action
+        return action, new  # as drawn; the agent clips what it emits
 
     def losses(self, batch: dict[str, Tensor], generator: torch.Generator | None,
                pretrain: bool = False) -> tuple[dict[str, Tensor], dict]:
@@ -94,7 +95,10 @@ class MYOEModel(nn.Module):
             feat = feat.detach()
         mask = self._expert_mask(batch)
         own = mask.bool() & ~batch["is_expert"]  # the agent's own steps (expert_mask positive)
-        per_row = self.ac.expert_loss(feat, batch["action"], mask, generator, own)
+        target = batch["action"]
+        if self.cfg.behaviour.expert_drawn:  # the own rows' actions as drawn, not as clipped
+            target = torch.where(own.unsqueeze(-1), batch["action_drawn"], target)
+        per_row = self.ac.expert_loss(feat, target, mask, generator, own)
         # eq. 13c averaged over every row (paper) or over the masked rows only
         norm = mask.sum().clamp(min=1.0) if self.cfg.behaviour.expert_norm == "mask" \
             else mask.numel()

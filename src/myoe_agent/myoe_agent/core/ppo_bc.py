@@ -166,8 +166,7 @@ class PPOBCModel(nn.Module):
     def act(self, obs: dict[str, Tensor], state: dict[str, Tensor], explore: Explore,
             generator: torch.Generator | None) -> tuple[Tensor, dict[str, Tensor]]:
         dist = self.dist(self.policy(self.embed(self.actor_encoder, obs)))
-        action = draw(explore, lambda: dist.sample(generator), dist.mode)
-        return action.clamp(-1.0, 1.0), state
+        return draw(explore, lambda: dist.sample(generator), dist.mode), state  # as drawn
 
     def losses(self, batch: dict[str, Tensor], generator: torch.Generator | None,
                pretrain: bool = False) -> tuple[dict[str, Tensor], dict]:

@@ -68,7 +68,9 @@ class LoopResult:
 
 def collect_episode(env: SimEnv, act: Callable[[dict, bool], np.ndarray],
                     seed: int | None = None) -> Episode:
-    """Run one episode; `act(obs, is_first)` gives the action (in the spec's bounds)."""
+    """Run one episode; `act(obs, is_first)` gives the action as the policy drew it: the env
+    steps with it clipped to the spec's bounds, the episode keeps it as drawn (as the actor's
+    episodes do, core.actor_loop)."""
     spec = env.spec
     rows: list[dict[str, np.ndarray]] = []
     obs = env.reset(seed)
@@ -81,19 +83,20 @@ def collect_episode(env: SimEnv, act: Callable[[dict, bool], np.ndarray],
             row["goal"] = obs["goal"]
         for cam in spec.camera_names:
             row[IMAGE_PREFIX + cam] = obs["images"][cam]
-        action = np.zeros(spec.action_dim, np.float32)
+        drawn = np.zeros(spec.action_dim, np.float32)
         if not obs["is_last"]:
-            action = spec.clip_action(act(obs, bool(obs["is_first"])))
-        row["action"] = action
+            drawn = np.asarray(act(obs, bool(obs["is_first"])), np.float32)
+        row["action"] = drawn
         rows.append(row)
         if obs["is_last"]:
             break
-        obs = env.step(action)
+        obs = env.step(spec.clip_action(drawn))
     return {k: np.asarray([r[k] for r in rows]).astype(column_dtype(k)) for k in rows[0]}
 
 
 def agent_policy(agent: Agent, mode: str) -> Callable[[dict, bool], np.ndarray]:
-    """act(obs, is_first) for one environment, keeping the agent's recurrent state."""
+    """act(obs, is_first) for one environment, keeping the agent's recurrent state: the
+    action as drawn (core.agent act_drawn)."""
     state = {"s": None}
     keys = agent.model.obs_keys
 
@@ -104,8 +107,8 @@ def agent_policy(agent: Agent, mode: str) -> Callable[[dict, bool], np.ndarray]:
                 else obs[key]
             batch[key] = np.asarray(value)[None]
         batch["is_first"] = np.array([is_first])
-        action, state["s"] = agent.act(batch, state["s"], mode)
-        return action[0]
+        _, drawn, state["s"] = agent.act_drawn(batch, state["s"], mode)
+        return drawn[0]
     return act
 
 
@@ -113,7 +116,7 @@ def expert_policy(env: SimEnv, expert: Expert) -> Callable[[dict, bool], np.ndar
     def act(obs: dict, is_first: bool) -> np.ndarray:
         if is_first:
             expert.reset(env)
-        return expert.act(obs)
+        return env.spec.clip_action(expert.act(obs))  # a demo keeps what the robot received
     return act
 
 
