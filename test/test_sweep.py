@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from myoe_agent.core.config import load_config
 from myoe_lab import evaluate, sweep
 from myoe_lab.cell_lock import CellLock
 from myoe_lab.grid_yaml import load_grid_yaml
@@ -251,3 +252,18 @@ def test_shipped_selfimit_grid_is_the_100k_grid_with_the_positive_mask():
     assert overrides == table.protocol["config_overrides"]
     assert {k: v for k, v in variant.protocol.items() if k != "config_overrides"} == \
         {k: v for k, v in table.protocol.items() if k != "config_overrides"}
+
+
+@pytest.mark.parametrize("name, option", [("clip", "behaviour.expert_clip"),
+                                          ("drawn", "behaviour.expert_drawn")])
+def test_shipped_selfimit_variants_add_one_option_to_the_selfimit_grid(name, option):
+    config = Path(__file__).parents[1] / "src/myoe_lab/config"
+    selfimit = sweep.grid_from_dict(
+        load_grid_yaml(config / "sweep_metaworld_100k_selfimit.yaml", sweep.resolve_config))
+    variant = sweep.grid_from_dict(load_grid_yaml(
+        config / f"sweep_metaworld_100k_selfimit_{name}.yaml", sweep.resolve_config))
+    assert variant.tasks == selfimit.tasks and variant.seeds == selfimit.seeds
+    overrides = dict(variant.protocol["config_overrides"])
+    assert overrides.pop(option) is True
+    assert overrides == selfimit.protocol["config_overrides"]
+    load_config("cpu", "myoe", variant.protocol["config_overrides"])  # a valid configuration
