@@ -369,6 +369,28 @@ def test_set_mode_changes_the_running_episodes_of_every_env(closing):
     assert agent.calls[:2] == [["train"] * 3] * 2 and agent.calls[2:] == [["eval"] * 3] * 2
 
 
+class WideBatchAgent(FakeBatchAgent):
+    """Env i draws 1.5 + i in its first action dimension (beyond the bounds), emits it clipped."""
+
+    def act_drawn(self, batch, state, mode):
+        drawn, state = self.act(batch, state, mode)
+        drawn = drawn.copy()
+        drawn[:, 0] = 1.5 + batch["state"][:, 0]
+        return SPEC.clip_action(drawn), drawn, state
+
+
+def test_a_batch_of_envs_keeps_each_envs_actions_as_drawn(closing):
+    loop = ActorLoop(WideBatchAgent(), SPEC, ActorSettings(wait_for_weights=False), Log(),
+                     Clock(), num_envs=2)
+    closing(loop)
+    outs = run_batches(loop, Envs([3, 3]), 4)
+    np.testing.assert_array_equal(outs[0].actions[:, 0], np.float32([1.0, 1.0]))
+    chunks = sorted((c for o in outs for c in o.chunks), key=lambda c: c.episode_id)
+    assert len(chunks) == 2
+    for env, chunk in enumerate(chunks):
+        np.testing.assert_array_equal(chunk.columns["action"][:-1, 0], np.float32(1.5 + env))
+
+
 def test_a_wrong_batch_or_a_row_out_of_order_is_refused_and_a_repeat_ignored(closing):
     loop, _, log = make_batch_loop(2)
     closing(loop)

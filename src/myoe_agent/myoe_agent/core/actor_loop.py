@@ -261,7 +261,7 @@ class ActorLoop:
         actions, drawn, self.state = self.agent.act_drawn(batch, self.state,
                                                           [s.mode for s in self.slots])
         out = BatchOut(actions=actions)
-        for slot, row, action, again in zip(self.slots, rows, drawn, repeat):
+        for slot, row, row_drawn, again in zip(self.slots, rows, drawn, repeat):
             if again:  # the last observation of an episode already ended, sent again
                 continue
             if row["is_last"]:
@@ -269,7 +269,7 @@ class ActorLoop:
                 out.chunks += step_out.chunks
                 out.ended.append(step_out.ended)
             else:
-                slot.buffer.add_action(action)
+                slot.buffer.add_action(row_drawn)  # the episode keeps the action as drawn
                 out.chunks += self._ready_chunks(slot)
         return out
 
