@@ -134,11 +134,10 @@ class Agent:
             self.model.eval()
         with torch.no_grad(), self._autocast(self.config.runtime.act_autocast):
             drawn, state = self.model.act(tensors, state, explore, self._act_gen)
-        drawn = drawn.float()
-        action = self._mid + self._half * drawn.clamp(-1.0, 1.0)
-        drawn = self._mid + self._half * drawn
-        return (action.cpu().numpy().astype(np.float32), drawn.cpu().numpy().astype(np.float32),
-                state)
+        drawn = drawn.float()  # both scaled at once: one copy off the device per step
+        both = self._mid + self._half * torch.stack((drawn.clamp(-1.0, 1.0), drawn))
+        action, drawn = both.cpu().numpy().astype(np.float32)
+        return action, drawn, state
 
     def _obs_tensors(self, obs: Mapping[str, np.ndarray],
                      first_default: bool) -> tuple[dict[str, Tensor], int]:
