@@ -112,3 +112,44 @@ def test_main_writes_tables_and_one_png_per_task(sweep, tmp_path):
 def test_no_runs_is_a_clear_error(tmp_path, capsys):
     assert report.main([str(tmp_path)]) == 2
     assert "no run.json" in capsys.readouterr().err
+
+
+def test_columns_from_several_sweeps_and_the_tally_against_floor_and_reference(sweep, tmp_path):
+    other = tmp_path / "other"  # another option set's sweep: myoe 1.0 on drawer-close, 2 seeds
+    write_run(other, "drawer-close-v3", "myoe", 0, [True] * 4)
+    write_run(other, "drawer-close-v3", "myoe", 1, [True] * 4)
+    write_run(other, "reach-v3", "myoe", 0, [True] * 4, noise=0.3)
+    write_run(other, "reach-v3", "mbc", 0, [True] * 4, noise=0.3)  # not asked for: left out
+    floor = {"drawer-close-v3": (0.60, 0.1), "reach-v3+noise0.3": (0.10, 0.0)}
+    runs = report.column_runs(f"base={sweep}:myoe") + report.column_runs(f"new={other}:myoe") \
+        + report.column_runs(f"mbc={sweep}:mbc")
+    assert {r.agent for r in runs} == {"base", "new", "mbc"}
+    text = report.tables(runs, {}, ["base", "new", "mbc"])
+    assert "| task | base | new | mbc |" in text
+    assert "| reach-v3+noise0.3 | 0.25 (1) | **1.00 (1)** | 0.50 (1) |" in text
+    lines = report.tally(runs, floor, "mbc", ["base", "new", "mbc"]).splitlines()
+    # base: drawer-close 0.75 < 0.60 + 0.2, reach 0.25 < 0.30; above mbc (0.50) on drawer-close
+    assert lines[1] == ("- `base`: 0.2 or more above the floor on 0 of 2 rows (none); at or "
+                        "above `mbc` on 1 of 2 (drawer-close-v3); fewer than 2 seeds on 1 "
+                        "(reach-v3+noise0.3)")
+    assert lines[2].startswith("- `new`: 0.2 or more above the floor on 2 of 2 rows "
+                               "(drawer-close-v3, reach-v3+noise0.3); at or above `mbc` on 2 of 2")
+    assert not any(ln.startswith("- `mbc`") for ln in lines)  # the reference has no tally row
+    with pytest.raises(ValueError, match="no such column"):
+        report.tally(runs, floor, "dreamer_bc", ["base"])
+    with pytest.raises(ValueError, match="NAME=PATH"):
+        report.column_runs(str(sweep))
+    with pytest.raises(ValueError, match="no run of agent"):
+        report.column_runs(f"x={sweep}:laifo")
+
+
+def test_main_with_columns_only_and_a_tally(sweep, tmp_path):
+    path = tmp_path / "bc_floor.csv"
+    bc_floor.write_csv([bc_floor.FloorResult("metaworld", "drawer-close-v3", 0.0, 0, 5, 5, 700,
+                                             2000, 50, 0.5, -90.0, 10.0)], path)
+    out = tmp_path / "out"
+    assert report.main(["--column", f"a={sweep}:myoe", "--column", f"m={sweep}:mbc",
+                        "--bc-floor", str(path), "--tally", "m", "--out", str(out)]) == 0
+    text = (out / "tables.md").read_text()
+    assert "| task | BC floor | a | m |" in text
+    assert "- `a`: 0.2 or more above the floor on 1 of 1 rows (drawer-close-v3)" in text

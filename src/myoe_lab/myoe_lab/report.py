@@ -10,6 +10,17 @@ its last N eval episodes, the best mean in bold, and the BC floor as its own col
 bc_floor CSV is given), and <out>/curves/<benchmark>_<task>.png, success rate and return of the
 eval rounds against training env steps, one line per agent, the mean over seeds with a shaded
 band (min..max, or ±std). Runs that were interrupted or lost a node are left out and listed.
+
+Runs of several sweeps in one table, each as its own column (an option set against another):
+
+  ./myoe run myoe_lab report --column mbc=docs/results/metaworld-100k:mbc \
+      --column drawn=docs/results/metaworld-100k-selfimit-drawn:myoe \
+      --bc-floor docs/bc_floor.csv --tally mbc --out docs/results/100k-compare
+
+`--column NAME=PATH[:AGENT]` labels the runs under PATH (of AGENT only, when given) NAME instead
+of their agent. `--tally REF` (with `--bc-floor`) adds under each table, per column, on how many
+of the rows it has runs its mean is 0.2 or more above the BC floor's mean, and at or above
+column REF's mean: the bars of the issue that asks MYOE to beat behaviour cloning.
 """
 
 from __future__ import annotations
@@ -101,8 +112,20 @@ def group(runs: list[RunSummary]) -> dict[str, dict[str, dict[str, list[RunSumma
     return out
 
 
-def bc_floor_cells(path: str | Path | None) -> dict[str, str]:
-    """task label -> "mean ± std" of the BC floor CSV (bc_floor tool), matched on demo noise."""
+def column_runs(spec: str) -> list[RunSummary]:
+    """The runs of one `--column NAME=PATH[:AGENT]`, their agent replaced by NAME."""
+    name, eq, where = spec.partition("=")
+    if not eq or not name or not where:
+        raise ValueError(f"--column wants NAME=PATH[:AGENT], got {spec!r}")
+    path, _, agent = where.partition(":")
+    runs = [r for r in find_runs([path]) if not agent or r.agent == agent]
+    if not runs:
+        raise ValueError(f"--column {name}: no run of agent {agent!r} under {path}")
+    return [dataclasses.replace(r, agent=name) for r in runs]
+
+
+def bc_floor_stats(path: str | Path | None) -> dict[str, tuple[float, float]]:
+    """task label -> (mean, std) of the BC floor CSV (bc_floor tool), matched on demo noise."""
     if path is None:
         return {}
     from myoe_lab.bc_floor import floor_by_task, read_csv
@@ -111,13 +134,19 @@ def bc_floor_cells(path: str | Path | None) -> dict[str, str]:
     out = {}
     for noise in sorted({r.noise for r in results}):
         for task, (mean, std) in floor_by_task(results, noise).items():
-            out[task_label(task, noise)] = f"{mean:.2f} ± {std:.2f}"
+            out[task_label(task, noise)] = (mean, std)
     return out
+
+
+def bc_floor_cells(path: str | Path | None) -> dict[str, str]:
+    """task label -> "mean ± std" of the BC floor CSV, as the table's column shows it."""
+    return {label: f"{mean:.2f} ± {std:.2f}" for label, (mean, std) in
+            bc_floor_stats(path).items()}
 
 
 def agent_order(tasks: dict[str, dict[str, list[RunSummary]]], first: list[str]) -> list[str]:
     seen = {a for agents in tasks.values() for a in agents}
-    return [a for a in first if a in seen] + sorted(seen - set(first))
+    return [a for a in dict.fromkeys(first) if a in seen] + sorted(seen - set(first))
 
 
 def markdown_table(tasks: dict[str, dict[str, list[RunSummary]]], agents: list[str],
@@ -166,6 +195,43 @@ def tables(runs: list[RunSummary], floor: dict[str, str], first_agents: list[str
     if left_out:
         parts.append("Left out (interrupted or a node died): " +
                      ", ".join(str(r.run_dir) for r in left_out) + "\n")
+    return "\n".join(parts)
+
+
+def tally(runs: list[RunSummary], floor: dict[str, tuple[float, float]], reference: str,
+          first_agents: list[str], margin: float = 0.2) -> str:
+    """Per benchmark and column: the rows (of those it has runs on) where its mean over seeds is
+    `margin` or more above the BC floor's mean, and where it is at or above the mean of column
+    `reference` (unrounded means, so a row can pass that shows the same two decimals)."""
+    grouped = sorted(group(runs).items())
+    columns = {a for _, tasks in grouped for agents in tasks.values() for a in agents}
+    if reference not in columns:
+        raise ValueError(f"--tally {reference}: no such column ({', '.join(sorted(columns))})")
+    parts = []
+    for benchmark, tasks in grouped:
+        agents = agent_order(tasks, first_agents)
+        full = max_seeds(tasks)
+        lines = [f"Against the bars ({benchmark}; means over the seeds run, BC floor + "
+                 f"{margin:g} and `{reference}`):"]
+        for agent in agents:
+            if agent == reference:
+                continue
+            rows = sorted(label for label in tasks if agent in tasks[label])
+            mean = {label: mean_std([r.success for r in tasks[label][agent]])[0]
+                    for label in rows}
+            floor_rows = [label for label in rows if label in floor]
+            above = [label for label in floor_rows
+                     if mean[label] >= floor[label][0] + margin - 1e-9]
+            ref_rows = [label for label in rows if reference in tasks[label]]
+            level = [label for label in ref_rows if mean[label] >= mean_std(
+                [r.success for r in tasks[label][reference]])[0] - 1e-9]
+            few = [label for label in rows if len(tasks[label][agent]) < full]
+            lines.append(
+                f"- `{agent}`: {margin:g} or more above the floor on {len(above)} of "
+                f"{len(floor_rows)} rows ({', '.join(above) or 'none'}); at or above "
+                f"`{reference}` on {len(level)} of {len(ref_rows)} ({', '.join(level) or 'none'})"
+                + (f"; fewer than {full} seeds on {len(few)} ({', '.join(few)})" if few else ""))
+        parts.append("\n".join(lines) + "\n")
     return "\n".join(parts)
 
 
@@ -247,7 +313,11 @@ def plot_all(runs: list[RunSummary], out_dir: Path, first_agents: list[str],
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("paths", nargs="+", help="sweep directories or run directories")
+    parser.add_argument("paths", nargs="*", help="sweep directories or run directories")
+    parser.add_argument("--column", action="append", default=[], metavar="NAME=PATH[:AGENT]",
+                        help="the runs under PATH (of AGENT only) as a column NAME; repeatable")
+    parser.add_argument("--tally", metavar="REF", help="with --bc-floor: per column, the rows "
+                        "0.2 or more above the floor and at or above column REF")
     parser.add_argument("--bc-floor", help="a bc_floor CSV: adds the BC-floor column")
     parser.add_argument("--out", help="output directory (default: <first path>/report)")
     parser.add_argument("--band", choices=("minmax", "std"), default="minmax",
@@ -256,13 +326,24 @@ def main(argv: list[str] | None = None) -> int:
                                                         "mbc", "mbc_rnn", "mbc_vae"],
                         help="column order (others follow, sorted)")
     args = parser.parse_args(argv)
+    if not args.paths and not args.column:
+        parser.error("give sweep or run directories, or --column")
+    if args.tally and not args.bc_floor:
+        parser.error("--tally needs --bc-floor")
+    names = [spec.partition("=")[0] for spec in args.column]
+    order = args.agents + names if args.paths else names  # columns alone: in the order given
     try:
-        runs = find_runs(args.paths)
-        text = tables(runs, bc_floor_cells(args.bc_floor), args.agents)
+        runs = find_runs(args.paths) if args.paths else []
+        for spec in args.column:
+            runs.extend(column_runs(spec))
+        text = tables(runs, bc_floor_cells(args.bc_floor), order)
+        if args.tally:
+            text += "\n" + tally(runs, bc_floor_stats(args.bc_floor), args.tally, order)
     except (ValueError, KeyError, json.JSONDecodeError) as err:
         print(f"report: {err}", file=sys.stderr)
         return 2
-    out = Path(args.out) if args.out else Path(args.paths[0]) / "report"
+    out = Path(args.out) if args.out else Path((args.paths or [
+        args.column[0].partition("=")[2].partition(":")[0]])[0]) / "report"
     out.mkdir(parents=True, exist_ok=True)
     (out / "tables.md").write_text(text)
     pngs = plot_all(runs, out, args.agents, args.band)
