@@ -178,6 +178,26 @@ def test_command_line_overrides_the_yaml(tmp_path):
     assert grid.protocol["recipe"] == "paper"
 
 
+def test_tasks_on_the_command_line_take_row_labels(tmp_path):
+    config = tmp_path / "grid.yaml"
+    config.write_text(yaml.safe_dump(GRID))
+    args = dict(config=str(config), name=None, agents=None, seeds=None, demo_noise=None,
+                env_steps=None, minutes=None, preset=None, recipe=None, robot=None, device=None,
+                last_n=None, episode_steps=None)
+    grid = sweep.grid_from_args(argparse.Namespace(**args, tasks=["reach-v3+noise0.3",
+                                                                   "drawer-close-v3"]))
+    assert grid.tasks == [("reach-v3", 0.3), ("drawer-close-v3", 0.0)]
+    assert [c.label for c in grid.cells()][0] == "reach-v3+noise0.3"  # the row it names
+    grid = sweep.grid_from_args(argparse.Namespace(**{**args, "demo_noise": 0.3},
+                                                   tasks=["reach-v3+noise0.3", "push-v3"]))
+    assert grid.tasks == [("reach-v3", 0.3), ("push-v3", 0.3)]
+    with pytest.raises(ValueError, match="--demo-noise says 0.5"):
+        sweep.grid_from_args(argparse.Namespace(**{**args, "demo_noise": 0.5},
+                                                tasks=["reach-v3+noise0.3"]))
+    with pytest.raises(ValueError, match="not a number"):
+        sweep.grid_from_args(argparse.Namespace(**args, tasks=["reach-v3+noisex"]))
+
+
 def test_shipped_metaworld_grid():
     path = Path(__file__).parents[1] / "src/myoe_lab/config/sweep_metaworld.yaml"
     grid = sweep.grid_from_dict(yaml.safe_load(path.read_text()))

@@ -71,6 +71,24 @@ def task_label(task: str, demo_noise: float) -> str:
     return task if demo_noise == 0 else f"{task}+noise{demo_noise:g}"
 
 
+def task_from_label(text: str, demo_noise: float | None = None) -> dict[str, Any]:
+    """A --tasks entry as a grid task: a task name, or a row's label as task_label writes it
+    (`reach-v3+noise0.3`, as the dry run and the report show rows), whose noise must then agree
+    with --demo-noise when that is given too."""
+    task, sep, noise_text = text.rpartition("+noise")
+    if not sep:
+        return {"task": text, "demo_noise": demo_noise or 0.0}
+    try:
+        noise = float(noise_text)
+    except ValueError:
+        raise ValueError(f"task {text!r}: the row label's noise {noise_text!r} is not a "
+                         "number (a row is `task` or `task+noise<std>`)") from None
+    if demo_noise is not None and demo_noise != noise:
+        raise ValueError(f"task {text!r} says demo noise {noise:g}, --demo-noise says "
+                         f"{demo_noise:g}")
+    return {"task": task, "demo_noise": noise}
+
+
 @dataclasses.dataclass(frozen=True)
 class Cell:
     """One run of the grid."""
@@ -393,7 +411,7 @@ def grid_from_args(args: argparse.Namespace) -> Grid:
     if args.name:
         data["name"] = args.name
     if args.tasks:
-        data["tasks"] = [{"task": t, "demo_noise": args.demo_noise or 0.0} for t in args.tasks]
+        data["tasks"] = [task_from_label(t, args.demo_noise) for t in args.tasks]
     elif args.demo_noise is not None:
         data["tasks"] = [{"task": t, "demo_noise": args.demo_noise}
                          for t, _ in parse_tasks(data.get("tasks") or [])]
