@@ -15,7 +15,7 @@ Runs of several sweeps in one table, each as its own column (an option set again
 
   ./myoe run myoe_lab report --column mbc=docs/results/metaworld-100k:mbc \
       --column drawn=docs/results/metaworld-100k-selfimit-drawn:myoe \
-      --bc-floor docs/bc_floor.csv --tally mbc --out docs/results/100k-compare
+      --bc-floor docs/bc_floor.csv --tally mbc --out docs/results/metaworld-100k-compare
 
 `--column NAME=PATH[:AGENT]` labels the runs under PATH (of AGENT only, when given) NAME instead
 of their agent. `--tally REF` (with `--bc-floor`) adds under each table, per column, on how many
@@ -342,8 +342,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, KeyError, json.JSONDecodeError) as err:
         print(f"report: {err}", file=sys.stderr)
         return 2
-    out = Path(args.out) if args.out else Path((args.paths or [
-        args.column[0].partition("=")[2].partition(":")[0]])[0]) / "report"
+    first = args.paths[0] if args.paths else args.column[0].partition("=")[2].partition(":")[0]
+    out = Path(args.out) if args.out else Path(first) / "report"
     out.mkdir(parents=True, exist_ok=True)
     (out / "tables.md").write_text(text)
     pngs = plot_all(runs, out, args.agents, args.band)
