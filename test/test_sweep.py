@@ -287,3 +287,18 @@ def test_shipped_selfimit_variants_add_one_option_to_the_selfimit_grid(name, opt
     assert overrides.pop(option) is True
     assert overrides == selfimit.protocol["config_overrides"]
     load_config("cpu", "myoe", variant.protocol["config_overrides"])  # a valid configuration
+
+
+def test_shipped_drawn_nll_grid_is_the_drawn_grid_with_the_nll_expert_term():
+    config = Path(__file__).parents[1] / "src/myoe_lab/config"
+    drawn = sweep.grid_from_dict(
+        load_grid_yaml(config / "sweep_metaworld_100k_selfimit_drawn.yaml", sweep.resolve_config))
+    variant = sweep.grid_from_dict(load_grid_yaml(
+        config / "sweep_metaworld_100k_selfimit_drawn_nll.yaml", sweep.resolve_config))
+    assert variant.tasks == drawn.tasks and variant.seeds == drawn.seeds
+    assert variant.agents == drawn.agents
+    overrides = dict(variant.protocol["config_overrides"])
+    assert overrides.pop("behaviour.expert_loss") == "nll"
+    assert overrides == drawn.protocol["config_overrides"]
+    config_ = load_config("cpu", "myoe", variant.protocol["config_overrides"])
+    assert config_.behaviour.expert_loss == "nll" and config_.behaviour.expert_drawn
