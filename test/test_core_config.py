@@ -3,6 +3,7 @@
 import pytest
 
 from myoe_agent.core.config import AGENTS, PRESETS, RECIPES, AgentConfig, config_hash, load_config
+from myoe_agent.core.presets import DEFAULT_RECIPE
 
 
 @pytest.mark.parametrize("preset", sorted(PRESETS))
@@ -34,13 +35,13 @@ def test_overrides_dotted_and_nested():
     assert c.ssm.hidden == load_config("tiny").ssm.hidden
 
 
-def test_the_paper_recipe_keeps_the_papers_settings_and_bootstrap_is_the_default():
+def test_the_paper_recipe_keeps_the_papers_settings_and_bootstrap_only_what_it_names():
     paper = load_config("cpu", recipe="paper")
     assert paper.recipe == "paper" and paper.runtime.pretrain_updates == 0
     assert paper.runtime.demo_fraction == 0.0 and paper.runtime.positive_update == "separate"
     assert paper.behaviour.expert_norm == "batch" and paper.behaviour.expert_sample
     assert paper.heads.policy_input == "latent" and paper.runtime.policy_warmup == 0
-    boot = load_config("cpu")
+    boot = load_config("cpu", recipe="bootstrap")
     assert boot.recipe == "bootstrap" and boot.runtime.pretrain_updates > 0
     assert 0.0 < boot.runtime.demo_fraction < 1.0 and boot.heads.policy_input == "obs"
     assert boot.behaviour.expert_norm == "mask" and not boot.behaviour.expert_sample
@@ -51,6 +52,19 @@ def test_the_paper_recipe_keeps_the_papers_settings_and_bootstrap_is_the_default
     assert differ == named
     assert load_config("cpu", "laifo").runtime.pretrain_updates == 0  # nothing to pretrain
     assert config_hash(paper) != config_hash(boot)
+
+
+def test_selfimit_is_the_default_and_is_bootstrap_plus_cloning_its_own_draws():
+    boot, own = load_config("cpu", recipe="bootstrap"), load_config("cpu")
+    assert own.recipe == "selfimit" and DEFAULT_RECIPE == "selfimit"
+    assert own.behaviour.expert_mask == "positive" and own.behaviour.expert_drawn
+    assert boot.behaviour.expert_mask == "expert" and not boot.behaviour.expert_drawn
+    differ = {f"{k}.{f}" for k, v in own.to_dict().items() if isinstance(v, dict)
+              for f in v if v[f] != boot.to_dict()[k][f]}
+    assert differ == {"behaviour.expert_mask", "behaviour.expert_drawn"}
+    assert RECIPES["bootstrap"]["behaviour"] == {"expert_norm": "mask", "expert_sample": False}
+    for agent in ("dreamer_bc", "mbc", "ppo_bc"):  # every agent takes it; MBC's BC ignores it
+        assert load_config("cpu", agent).recipe == "selfimit"
 
 
 @pytest.mark.parametrize("kwargs, message", [

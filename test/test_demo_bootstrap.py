@@ -303,7 +303,8 @@ def test_clipped_mean_is_the_mean_of_the_clipped_samples():
 def test_expert_clip_keeps_the_mean_that_cloning_its_own_clipped_actions_shrinks(clip):
     """behaviour.expert_clip: the mean fitted to the agent's own emitted (clipped) actions, as
     the positive mask clones them, is the mean they came from; without it, a smaller one."""
-    agent = Agent(load_config("tiny", "myoe", {"behaviour.expert_clip": clip}), SPEC, seed=0)
+    agent = Agent(load_config("tiny", "myoe", {"behaviour.expert_clip": clip},
+                              recipe="bootstrap"), SPEC, seed=0)
     assert not agent.config.behaviour.expert_sample  # the bootstrap recipe's mean
     ac, rng = agent.model.ac, torch.Generator().manual_seed(1)
     feat = torch.randn(64, agent.model.wm.policy_size, generator=rng)
@@ -333,8 +334,8 @@ def test_expert_clip_changes_the_own_rows_and_leaves_the_demo_rows_as_they_were(
     out = {}
     for clip in (False, True):
         agent = Agent(load_config("tiny", "myoe", {"behaviour.expert_clip": clip,
-                                                   "behaviour.expert_mask": "positive"}),
-                      SPEC, seed=0)
+                                                   "behaviour.expert_mask": "positive"},
+                                  recipe="bootstrap"), SPEC, seed=0)
         for name, rows in (("own", batch), ("demos", demos_only)):
             losses, _ = agent.model.losses(agent._batch_tensors(rows),
                                            torch.Generator().manual_seed(0))
@@ -346,7 +347,7 @@ def test_expert_clip_changes_the_own_rows_and_leaves_the_demo_rows_as_they_were(
 def test_expert_clip_is_refused_where_it_has_no_meaning():
     with pytest.raises(ValueError, match="expert_clip"):
         load_config("tiny", "myoe", {"behaviour.expert_clip": True,
-                                     "behaviour.expert_loss": "nll"})
+                                     "behaviour.expert_loss": "nll"}, recipe="bootstrap")
 
 
 @pytest.mark.parametrize("drawn", [False, True])
@@ -378,4 +379,9 @@ def test_expert_drawn_fits_the_own_rows_to_the_actions_as_drawn(drawn):
 def test_expert_drawn_is_refused_beside_expert_clip():
     with pytest.raises(ValueError, match="expert_drawn"):
         load_config("tiny", "myoe", {"behaviour.expert_clip": True,
-                                     "behaviour.expert_drawn": True})
+                                     "behaviour.expert_drawn": True}, recipe="bootstrap")
+    # the default recipe has expert_drawn on: the refusal says how to take the clip instead
+    with pytest.raises(ValueError, match="behaviour.expert_drawn: false"):
+        load_config("tiny", "myoe", {"behaviour.expert_clip": True})
+    assert load_config("tiny", "myoe", {"behaviour.expert_clip": True,
+                                        "behaviour.expert_drawn": False}).behaviour.expert_clip

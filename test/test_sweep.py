@@ -286,7 +286,8 @@ def test_shipped_selfimit_variants_add_one_option_to_the_selfimit_grid(name, opt
     overrides = dict(variant.protocol["config_overrides"])
     assert overrides.pop(option) is True
     assert overrides == selfimit.protocol["config_overrides"]
-    load_config("cpu", "myoe", variant.protocol["config_overrides"])  # a valid configuration
+    load_config("cpu", "myoe", variant.protocol["config_overrides"],  # a valid configuration
+                recipe=variant.protocol["recipe"])
 
 
 def test_shipped_drawn_nll_grid_is_the_drawn_grid_with_the_nll_expert_term():
@@ -300,5 +301,6 @@ def test_shipped_drawn_nll_grid_is_the_drawn_grid_with_the_nll_expert_term():
     overrides = dict(variant.protocol["config_overrides"])
     assert overrides.pop("behaviour.expert_loss") == "nll"
     assert overrides == drawn.protocol["config_overrides"]
-    config_ = load_config("cpu", "myoe", variant.protocol["config_overrides"])
+    config_ = load_config("cpu", "myoe", variant.protocol["config_overrides"],
+                          recipe=variant.protocol["recipe"])
     assert config_.behaviour.expert_loss == "nll" and config_.behaviour.expert_drawn

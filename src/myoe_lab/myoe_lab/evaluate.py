@@ -34,6 +34,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from myoe_agent.core.metrics_log import format_duration
+from myoe_agent.core.presets import DEFAULT_RECIPE
 from myoe_agent.tools import launch
 from myoe_lab import episode_log
 from myoe_lab.expert_demos import prepare_demos
@@ -51,7 +52,7 @@ class Protocol:
     task: str = "button-press-v3"
     agent: str = "myoe"
     preset: str = "cpu"
-    recipe: str = "bootstrap"    # how the agent starts from its demos: bootstrap | paper
+    recipe: str = DEFAULT_RECIPE  # how the agent starts from its demos (presets.RECIPES)
     device: str = "cpu"
     seed: int = 0
     env_steps: int = 0           # training env-step budget (0: none)

@@ -49,6 +49,7 @@ from typing import Any
 import yaml
 
 from myoe_agent.core.metrics_log import format_duration
+from myoe_agent.core.presets import DEFAULT_RECIPE
 from myoe_agent.tools import launch
 from myoe_agent.tools.child_process import die_with_parent
 from myoe_lab.cell_lock import CellLock
@@ -439,7 +440,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--env-steps", type=int)
     parser.add_argument("--minutes", type=float)
     parser.add_argument("--preset")
-    parser.add_argument("--recipe", help="bootstrap (default) or paper")
+    parser.add_argument("--recipe", help=f"{DEFAULT_RECIPE} (default), bootstrap or paper")
     parser.add_argument("--robot")
     parser.add_argument("--device")
     parser.add_argument("--last-n", type=int)

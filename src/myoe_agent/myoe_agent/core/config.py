@@ -7,7 +7,9 @@ demos), then the agent's overlay (which parts of the method are on), then the ca
 (nested dicts or dotted keys: {"ssm.deter": 128}). The dataclass defaults follow the paper where
 it gives a number and the reference implementation (NACLab's JAX code, itself built on
 DreamerV3) where the paper is silent; options name their source in a comment. The recipe
-"paper" keeps them; "bootstrap", the default, is the measured demo bootstrap (presets.RECIPES).
+"paper" keeps them; "bootstrap" is the measured demo bootstrap, and "selfimit", the default, that
+bootstrap with the expert term also cloning the agent's own successful episodes
+(presets.RECIPES).
 """
 
 from __future__ import annotations
@@ -416,8 +418,11 @@ def _validate(c: AgentConfig) -> None:
     _check_choice("behaviour.expert_norm", c.behaviour.expert_norm, ("batch", "mask"))
     _check_choice("behaviour.expert_loss", c.behaviour.expert_loss, ("mse", "nll", "mse_std"))
     if c.behaviour.expert_clip and c.behaviour.expert_drawn:
+        hint = (f" (the recipe {c.recipe!r} has expert_drawn on: add behaviour.expert_drawn: "
+                "false to use expert_clip)"
+                if RECIPES[c.recipe].get("behaviour", {}).get("expert_drawn") else "")
         raise ValueError("behaviour.expert_clip and behaviour.expert_drawn correct the same "
-                         "clip of the agent's own actions two ways; choose one")
+                         "clip of the agent's own actions two ways; choose one" + hint)
     if c.behaviour.expert_clip and c.behaviour.expert_loss != "mse":
         raise ValueError("behaviour.expert_clip applies to expert_loss mse only, got "
                          f"{c.behaviour.expert_loss!r}")

@@ -83,7 +83,18 @@ RECIPES: dict[str, dict[str, Any]] = {
         "heads": {"policy_input": "obs"},
     },
 }
-DEFAULT_RECIPE = "bootstrap"
+# "selfimit", the default: "bootstrap", and the expert term (eq. 13c) also clones the agent's
+# own successful episodes (rho > 0), as MBC clones them, fitted to the actions as the policy
+# drew them before the clip to [-1, 1] (a mean fitted to the clipped ones shrinks towards 0
+# and collapsed handle-pull). Measured at 100,000 env steps, 2 seeds, on the six BC-hard
+# Meta-World rows (docs/results.md, the 100k table): 0.2 above the BC floor on 4 and at or
+# above MBC on 4, where the paper's mask under "bootstrap" was below MBC on both rows it ran.
+RECIPES["selfimit"] = {
+    **RECIPES["bootstrap"],
+    "behaviour": {**RECIPES["bootstrap"]["behaviour"], "expert_mask": "positive",
+                  "expert_drawn": True},
+}
+DEFAULT_RECIPE = "selfimit"
 
 AGENTS: dict[str, dict[str, Any]] = {
     "myoe": {},

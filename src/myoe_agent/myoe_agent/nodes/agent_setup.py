@@ -7,6 +7,7 @@ from typing import Any
 
 from rclpy.node import Node
 
+from myoe_agent.core.presets import DEFAULT_RECIPE
 from myoe_robot_interface.params import declare
 from myoe_robot_interface.spec import RobotSpec
 
@@ -18,8 +19,9 @@ def declare_agent_params(node: Node) -> dict[str, Any]:
                           "paper_12m"),
         "agent": declare(node, "agent", "myoe", "algorithm: myoe, dreamer_bc, mbc, mbc_rnn, "
                          "mbc_vae"),
-        "recipe": declare(node, "recipe", "bootstrap", "how the agent starts from its demos: "
-                          "bootstrap (pretraining, demos in every batch) or paper"),
+        "recipe": declare(node, "recipe", DEFAULT_RECIPE, "how the agent starts from its "
+                          "demos: selfimit (bootstrap, and it also clones its own successful "
+                          "episodes), bootstrap (pretraining, demos in every batch) or paper"),
         "device": declare(node, "device", "cpu", "torch device: cpu or cuda"),
         "agent_seed": declare(node, "agent_seed", 0, "seed of the agent's initialisation"),
         "overrides": declare(node, "config_overrides", "{}", "JSON object of config "
