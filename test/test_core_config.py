@@ -35,6 +35,13 @@ def test_overrides_dotted_and_nested():
     assert c.ssm.hidden == load_config("tiny").ssm.hidden
 
 
+def differing_fields(a: AgentConfig, b: AgentConfig) -> set[str]:
+    """The dotted config fields whose values differ between two configs."""
+    da, db = a.to_dict(), b.to_dict()
+    return {f"{k}.{f}" for k, v in da.items() if isinstance(v, dict) for f in v
+            if v[f] != db[k][f]}
+
+
 def test_the_paper_recipe_keeps_the_papers_settings_and_bootstrap_only_what_it_names():
     paper = load_config("cpu", recipe="paper")
     assert paper.recipe == "paper" and paper.runtime.pretrain_updates == 0
@@ -46,8 +53,7 @@ def test_the_paper_recipe_keeps_the_papers_settings_and_bootstrap_only_what_it_n
     assert 0.0 < boot.runtime.demo_fraction < 1.0 and boot.heads.policy_input == "obs"
     assert boot.behaviour.expert_norm == "mask" and not boot.behaviour.expert_sample
     # only what RECIPES names differs between the two
-    differ = {f"{k}.{f}" for k, v in boot.to_dict().items() if isinstance(v, dict)
-              for f in v if v[f] != paper.to_dict()[k][f]}
+    differ = differing_fields(boot, paper)
     named = {f"{k}.{f}" for k, v in RECIPES["bootstrap"].items() for f in v}
     assert differ == named
     assert load_config("cpu", "laifo").runtime.pretrain_updates == 0  # nothing to pretrain
@@ -59,9 +65,7 @@ def test_selfimit_is_the_default_and_is_bootstrap_plus_cloning_its_own_draws():
     assert own.recipe == "selfimit" and DEFAULT_RECIPE == "selfimit"
     assert own.behaviour.expert_mask == "positive" and own.behaviour.expert_drawn
     assert boot.behaviour.expert_mask == "expert" and not boot.behaviour.expert_drawn
-    differ = {f"{k}.{f}" for k, v in own.to_dict().items() if isinstance(v, dict)
-              for f in v if v[f] != boot.to_dict()[k][f]}
-    assert differ == {"behaviour.expert_mask", "behaviour.expert_drawn"}
+    assert differing_fields(own, boot) == {"behaviour.expert_mask", "behaviour.expert_drawn"}
     assert RECIPES["bootstrap"]["behaviour"] == {"expert_norm": "mask", "expert_sample": False}
     for agent in ("dreamer_bc", "mbc", "ppo_bc"):  # every agent takes it; MBC's BC ignores it
         assert load_config("cpu", agent).recipe == "selfimit"

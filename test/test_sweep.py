@@ -274,33 +274,27 @@ def test_shipped_selfimit_grid_is_the_100k_grid_with_the_positive_mask():
         {k: v for k, v in table.protocol.items() if k != "config_overrides"}
 
 
-@pytest.mark.parametrize("name, option", [("clip", "behaviour.expert_clip"),
-                                          ("drawn", "behaviour.expert_drawn")])
-def test_shipped_selfimit_variants_add_one_option_to_the_selfimit_grid(name, option):
+@pytest.mark.parametrize("name, base, option, value, agents", [
+    ("selfimit_clip", "selfimit", "behaviour.expert_clip", True, ["myoe"]),
+    ("selfimit_drawn", "selfimit", "behaviour.expert_drawn", True, ["myoe", "dreamer_bc"]),
+    ("selfimit_drawn_nll", "selfimit_drawn", "behaviour.expert_loss", "nll",
+     ["myoe", "dreamer_bc"]),
+])
+def test_shipped_100k_variants_add_one_option_to_their_base_grid(name, base, option, value,
+                                                                 agents):
     config = Path(__file__).parents[1] / "src/myoe_lab/config"
-    selfimit = sweep.grid_from_dict(
-        load_grid_yaml(config / "sweep_metaworld_100k_selfimit.yaml", sweep.resolve_config))
+    parent = sweep.grid_from_dict(load_grid_yaml(
+        config / f"sweep_metaworld_100k_{base}.yaml", sweep.resolve_config))
     variant = sweep.grid_from_dict(load_grid_yaml(
-        config / f"sweep_metaworld_100k_selfimit_{name}.yaml", sweep.resolve_config))
-    assert variant.tasks == selfimit.tasks and variant.seeds == selfimit.seeds
+        config / f"sweep_metaworld_100k_{name}.yaml", sweep.resolve_config))
+    assert variant.tasks == parent.tasks and variant.seeds == parent.seeds
+    assert list(variant.agents) == agents
     overrides = dict(variant.protocol["config_overrides"])
-    assert overrides.pop(option) is True
-    assert overrides == selfimit.protocol["config_overrides"]
-    load_config("cpu", "myoe", variant.protocol["config_overrides"],  # a valid configuration
-                recipe=variant.protocol["recipe"])
-
-
-def test_shipped_drawn_nll_grid_is_the_drawn_grid_with_the_nll_expert_term():
-    config = Path(__file__).parents[1] / "src/myoe_lab/config"
-    drawn = sweep.grid_from_dict(
-        load_grid_yaml(config / "sweep_metaworld_100k_selfimit_drawn.yaml", sweep.resolve_config))
-    variant = sweep.grid_from_dict(load_grid_yaml(
-        config / "sweep_metaworld_100k_selfimit_drawn_nll.yaml", sweep.resolve_config))
-    assert variant.tasks == drawn.tasks and variant.seeds == drawn.seeds
-    assert variant.agents == drawn.agents
-    overrides = dict(variant.protocol["config_overrides"])
-    assert overrides.pop("behaviour.expert_loss") == "nll"
-    assert overrides == drawn.protocol["config_overrides"]
-    config_ = load_config("cpu", "myoe", variant.protocol["config_overrides"],
-                          recipe=variant.protocol["recipe"])
-    assert config_.behaviour.expert_loss == "nll" and config_.behaviour.expert_drawn
+    popped = overrides.pop(option)
+    assert popped == value and type(popped) is type(value)
+    assert overrides == parent.protocol["config_overrides"]
+    built = load_config("cpu", "myoe", variant.protocol["config_overrides"],  # a valid one
+                        recipe=variant.protocol["recipe"]).to_dict()
+    for key, wanted in variant.protocol["config_overrides"].items():  # each lands as given
+        group, field = key.split(".")
+        assert built[group][field] == wanted, key
