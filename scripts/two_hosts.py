@@ -99,6 +99,26 @@ class Link:
             ip("-n", ns, "addr", "add", f"{ADDRESS[host]}/{PREFIX}", "dev", dev)
             ip("-n", ns, "link", "set", "lo", "up")
             ip("-n", ns, "link", "set", dev, "up")
+        self.wait_for_carrier()
+
+    def wait_for_carrier(self, timeout_s: float = 20.0) -> None:
+        """Until both ends of the pair have their carrier. `ip link set up` returns before it:
+        on some kernels the second end reads NO-CARRIER for a moment after, and a participant
+        that starts then finds no running interface but loopback, announces only 127.0.0.1 to
+        the other host and is never discovered across the pair."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            states = {host: self.operstate(host) for host in HOSTS}
+            if all(state == "UP" for state in states.values()):
+                return
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"the veth pair has no carrier after {timeout_s:.0f} s "
+                                   f"(operstate {states})")
+            time.sleep(0.05)
+
+    def operstate(self, host: str) -> str:
+        shown = ip("-n", self.ns[host], "-j", "link", "show", "dev", DEVICE[host]).stdout
+        return json.loads(shown)[0].get("operstate", "UNKNOWN")
 
     def down(self) -> None:
         """Kill what still runs in the namespaces, then delete them (the veth goes with them)."""
