@@ -170,15 +170,20 @@ def test_a_resumed_learner_keeps_its_update_count(tmp_path, counted):
     log = Log()
     first = open_agent(make_agent(), run_dir, 2, SPEC, "cpu", log)
     assert log.said("info", f"new run in {run_dir}")
-    loop, _, _ = make_loop(first, service, run_dir, max_updates=4)
+    loop, before, _ = make_loop(first, service, run_dir, max_updates=4, publish_every=2)
+    loop.start()
     loop.run()
+    assert [w.version for w in before] == [1, 2, 3, 4]  # at start, 2, 4 and the last
     resumed = open_agent(make_agent(), run_dir, 2, SPEC, "cpu", log)
     assert resumed is not first and resumed.step == 4
     assert log.said("info", "at update 4")
     loop, published, _ = make_loop(resumed, service, run_dir, max_updates=7, publish_every=100)
+    loop.start()
     loop.run()
     assert resumed.step == 7 and [s for s, _, _ in counted["train"]] == list(range(7))
     assert published[-1].learner_step == 7 and loop.checkpoints.latest().name == "ckpt-000000007"
+    # the weights versions go on from the first learner's (an actor never sees one go back)
+    assert [w.version for w in published] == [5, 6] and loop.stats()["weights_version"] == 6
     with pytest.raises(ResumeError, match="made with another config"):
         open_agent(make_agent(**{"runtime.demo_fraction": 0.5}), run_dir, 2, SPEC, "cpu", log)
 

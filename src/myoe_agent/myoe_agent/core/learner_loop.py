@@ -16,7 +16,8 @@ weights. The batches of the next `prefetch_depth` updates are sampled in a threa
 the config's train ratio owes for new env steps and `train_owed()` does those updates now.
 
 A learner resumes from the latest checkpoint of its run directory (`open_agent`) with the
-update count it had, and refuses a checkpoint of another config.
+update count it had, and refuses a checkpoint of another config. Its weights versions go on
+from the last one the run published (core.weights_version), so they never go back.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from myoe_agent.core.metrics_log import MetricsLog, RateMeter, format_duration
 from myoe_agent.core.prefetch import Prefetcher
 from myoe_agent.core.settings import setting
 from myoe_agent.core.update_batches import NoDemos, ReplayBatches, Sample, UpdateBatches
+from myoe_agent.core.weights_version import WeightsVersion
 
 COUNTER_KEYS = ("updates", "skipped_updates", "not_ready", "pretrain_updates", "demo_sequences",
                 "batch_wait_s", "train_s")
@@ -120,7 +122,8 @@ class LearnerLoop:
             else pretrain_updates
         self.counters: dict[str, float] = dict.fromkeys(COUNTER_KEYS, 0)
         self.counters["batch_wait_s"] = self.counters["train_s"] = 0.0
-        self.version = 0  # of the last weights published
+        # of the last weights published; a resumed run goes on from its run directory's count
+        self.versions = WeightsVersion(settings.run_dir or None)
         self.failed: str | None = None
         self.last_metrics: dict[str, float] = {}
         self.stop_event = threading.Event()
@@ -152,6 +155,11 @@ class LearnerLoop:
     def stopping(self) -> bool:
         """Told to stop, or shut down (Ctrl-C reaches the context before the loop)."""
         return self.stop_event.is_set() or self.shut_down()
+
+    @property
+    def version(self) -> int:
+        """Of the last weights published (0: none yet in this run directory)."""
+        return self.versions.value
 
     def stats(self) -> dict[str, float]:
         return dict(self.counters, weights_version=self.version)
@@ -309,8 +317,7 @@ class LearnerLoop:
         if self.sink is None:
             return
         payload, digest = weights_codec.encode(self.agent.acting_weights())
-        self.version += 1
-        self.sink(WeightsOut(self.version, self.agent.step, self.agent.config_hash, digest,
+        self.sink(WeightsOut(self.versions.next(), self.agent.step, self.agent.config_hash, digest,
                              payload))
 
     def save_checkpoint(self) -> None:
