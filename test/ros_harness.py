@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable
 
@@ -10,6 +11,9 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
+
+
+SWITCH_INTERVAL_S = 0.0002  # of the GIL, while a multi-threaded harness spins (see ros_mt)
 
 
 class RosHarness:
@@ -79,7 +83,15 @@ def ros_mt():
     """Like `ros`, with a multi-threaded executor: for graphs whose nodes wait in callbacks
     (a replay sample waiting for inserts) while other callbacks must still run."""
     harness = RosHarness(threads=4)
+    # rclpy's MultiThreadedExecutor busy-spins in Python while a ready entity waits for its
+    # callback group (a node's callback running in a worker): the spinning thread then holds
+    # the GIL for the whole switch interval (5 ms) each time another thread asks for it, and a
+    # learner's training thread, which takes the GIL back after each small torch op, made
+    # ~0.2 updates/s instead of ~50. A short interval hands the GIL over sooner.
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     try:
         yield harness
     finally:
+        sys.setswitchinterval(interval)
         harness.shutdown()
