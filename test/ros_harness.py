@@ -12,7 +12,6 @@ from rclpy.context import Context
 from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 
-
 SWITCH_INTERVAL_S = 0.0002  # of the GIL, while a multi-threaded harness spins (see ros_mt)
 
 
