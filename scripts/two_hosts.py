@@ -117,8 +117,12 @@ class Link:
             time.sleep(0.05)
 
     def operstate(self, host: str) -> str:
-        shown = ip("-n", self.ns[host], "-j", "link", "show", "dev", DEVICE[host]).stdout
-        return json.loads(shown)[0].get("operstate", "UNKNOWN")
+        return self.link_info(host).get("operstate", "UNKNOWN")
+
+    def link_info(self, host: str, *flags: str) -> dict:
+        """`ip -j link show` of `host`'s end of the pair (flags such as -s before it)."""
+        shown = ip("-n", self.ns[host], *flags, "-j", "link", "show", "dev", DEVICE[host]).stdout
+        return json.loads(shown)[0]
 
     def down(self) -> None:
         """Kill what still runs in the namespaces, then delete them (the veth goes with them)."""
@@ -148,9 +152,7 @@ class Link:
     def counters(self, host: str) -> dict[str, int]:
         """What went through `host`'s network stack: its veth's bytes and packets, and the IP
         counters of packets sent to multicast groups or to addresses without a route."""
-        ns, dev = self.ns[host], DEVICE[host]
-        link = json.loads(ip("-n", ns, "-s", "-j", "link", "show", "dev", dev).stdout)[0]
-        stats = link["stats64"]
+        stats = self.link_info(host, "-s")["stats64"]
         out = {"rx_bytes": stats["rx"]["bytes"], "tx_bytes": stats["tx"]["bytes"],
                "rx_packets": stats["rx"]["packets"], "tx_packets": stats["tx"]["packets"]}
         for path, table, keys in (("/proc/net/netstat", "IpExt", ("OutMcastPkts",)),
