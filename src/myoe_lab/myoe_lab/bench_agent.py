@@ -39,7 +39,9 @@ def run_one(args: argparse.Namespace) -> dict:
 
     from myoe_agent.core.agent import Agent
     from myoe_agent.core.config import load_config
+    from myoe_agent.core.keep_freed_memory import keep_freed_memory
     from myoe_lab.synthetic import random_batch
+    keep_freed_memory()  # as the learner's process does (core.learner_loop)
     torch.set_num_threads(args.threads)
     overrides = dict(_parse_set(args.set))
     if args.batch:

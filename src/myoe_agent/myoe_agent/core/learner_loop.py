@@ -32,6 +32,7 @@ from typing import Any
 from myoe_agent.core import weights_codec
 from myoe_agent.core.checkpoint_dir import CheckpointDir
 from myoe_agent.core.demo_mix import demo_rows
+from myoe_agent.core.keep_freed_memory import keep_freed_memory
 from myoe_agent.core.metrics_log import MetricsLog, RateMeter, format_duration
 from myoe_agent.core.prefetch import Prefetcher
 from myoe_agent.core.settings import setting
@@ -116,6 +117,8 @@ class LearnerLoop:
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.agent, self.settings, self.sample, self.sink, self.log = \
             agent, settings, sample, publish, log
+        # before the training and prefetch threads start: they then share the main arena
+        keep_freed_memory()
         self.replay_stats, self.shut_down, self.clock = replay_stats, shut_down, clock
         runtime = agent.config.runtime
         self.pretrain_updates = runtime.pretrain_updates if pretrain_updates is None \
