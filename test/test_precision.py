@@ -1,11 +1,14 @@
 """runtime.autocast: "auto" picks bf16 only where the device runs it natively."""
 
+import warnings
+
 import pytest
 import torch
 
 from myoe_agent.core import precision
 from myoe_agent.core.agent import Agent
 from myoe_agent.core.config import config_hash, load_config
+from myoe_agent.core.networks import norm_layer
 from myoe_agent.core.precision import cpu_description, resolve_autocast
 from myoe_lab.synthetic import random_batch
 from myoe_sim_bridge.envs.point_mass import PointMassEnv
@@ -119,3 +122,45 @@ def test_agent_resolves_auto_once_and_trains(monkeypatch, tmp_path, native):
     resumed = Agent.load_checkpoint(path, spec)
     assert (resumed.autocast, resumed.autocast_reason) == (agent.autocast, agent.autocast_reason)
     assert resumed.config_hash == agent.config_hash
+
+
+def _norm_inputs(size=96):
+    torch.manual_seed(0)
+    return torch.nn.Linear(48, size), torch.randn(6, 5, 48)
+
+
+@pytest.mark.parametrize("name", ["rms", "layer"])
+def test_norm_in_fp32_is_torchs_own_bit_for_bit(name):
+    lin, x = _norm_inputs()
+    norm = norm_layer(name, 96)
+    with torch.no_grad():
+        norm.weight.uniform_(0.5, 1.5)
+    reference = (torch.nn.RMSNorm(96, eps=1e-4) if name == "rms"
+                 else torch.nn.LayerNorm(96, eps=1e-3))
+    reference.load_state_dict(norm.state_dict())
+    grads = []
+    for module in (norm, reference):
+        lin.zero_grad()
+        module.zero_grad()
+        y = module(lin(x))
+        (y * torch.arange(96.0)).sum().backward()
+        grads.append((y.detach(), lin.weight.grad.clone(), module.weight.grad.clone()))
+    for ours, theirs in zip(*grads):
+        assert torch.equal(ours, theirs)
+
+
+@pytest.mark.parametrize("name", ["rms", "layer"])
+def test_norm_under_cpu_bf16_autocast_is_fused_finite_and_close(name):
+    lin, x = _norm_inputs()
+    norm = norm_layer(name, 96)
+    target = norm(lin(x)).detach()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "Mismatch dtype ... Cannot dispatch to fused"
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            y = norm(lin(x))
+    assert y.dtype == torch.bfloat16
+    assert torch.isfinite(y).all()
+    torch.testing.assert_close(y.float(), target, atol=0.05, rtol=0.02)
+    y.float().sum().backward()
+    assert norm.weight.grad.dtype == torch.float32
+    assert torch.isfinite(norm.weight.grad).all() and torch.isfinite(lin.weight.grad).all()

@@ -16,11 +16,29 @@ def activation(name: str) -> nn.Module:
             "tanh": nn.Tanh}[name]()
 
 
+class RMSNorm(nn.RMSNorm):
+    """nn.RMSNorm that normalises a bf16 input (CPU autocast) in fp32 and casts back.
+
+    torch's RMSNorm given a bf16 input with its fp32 weight warns that it cannot dispatch to
+    the fused implementation and runs slower than in fp32; its backward then costs most: on
+    [1024, 8, 768] forward plus backward took 91 ms that way, 48 ms in fp32 and cast back
+    (67 ms with the weight cast to bf16 instead). The result is the fp32 norm rounded once to
+    bf16. An input of the weight's dtype (fp32 training) takes nn.RMSNorm's own call unchanged.
+    """
+
+    def forward(self, x: Tensor) -> Tensor:
+        weight = self.weight
+        if weight is None or x.dtype == weight.dtype:
+            return F.rms_norm(x, self.normalized_shape, weight, self.eps)
+        return F.rms_norm(x.to(weight.dtype), self.normalized_shape, weight,
+                          self.eps).to(x.dtype)
+
+
 def norm_layer(name: str, size: int) -> nn.Module:
-    if name == "layer":
+    if name == "layer":  # takes a bf16 input with its fp32 weight in its fused kernel
         return nn.LayerNorm(size, eps=1e-3)
     if name == "rms":
-        return nn.RMSNorm(size, eps=1e-4)
+        return RMSNorm(size, eps=1e-4)
     return nn.Identity()
 
 
