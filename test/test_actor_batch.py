@@ -1,7 +1,8 @@
-"""An actor of a batched sim bridge (num_envs 2) over real DDS, with the replay server: the
-replay receives complete episodes with distinct ids from both envs, each with its own goal; the
-actor answers every ObservationBatch with one ActionBatch (one forward pass), and nothing goes
-over the one-env observation/action topics. The actor learns N from the bridge's get_spec."""
+"""An actor of a batched sim bridge (num_envs 2; and 4 in 2 groups) over real DDS, with the
+replay server: the replay receives complete episodes with distinct ids from every env, each
+with its own goal; the actor answers every ObservationBatch (of the whole batch, or of a group)
+with one ActionBatch (one forward pass), and nothing goes over the one-env observation/action
+topics. The actor learns N from the bridge's get_spec."""
 
 from __future__ import annotations
 
@@ -23,13 +24,16 @@ def overrides(**values) -> list[Parameter]:
 
 
 @pytest.mark.timeout(240)
+@pytest.mark.parametrize("num_envs, groups", [(2, 1), (4, 2)])
 def test_a_batched_actor_sends_each_envs_episodes_and_one_action_batch_per_step(
-        ros_mt, tmp_path):
+        ros_mt, tmp_path, num_envs, groups):
     from myoe_sim_bridge.sim_bridge_node import SimBridgeNode
 
     ros = ros_mt
+    size = num_envs // groups  # the rows of one batch
     ros.add(SimBridgeNode(context=ros.context, parameter_overrides=overrides(
-        robot="pointmass", task="reach", seed=1, max_episode_steps=EPISODE_STEPS, num_envs=2)))
+        robot="pointmass", task="reach", seed=1, max_episode_steps=EPISODE_STEPS,
+        num_envs=num_envs, groups=groups)))
     replay = ros.add(ReplayServerNode(context=ros.context, parameter_overrides=overrides(
         directory=str(tmp_path / "replay"), samples_per_insert=0.0)))
     ros.spin_until(lambda: replay.service is not None, 30, "the replay server's spec")
@@ -51,8 +55,8 @@ def test_a_batched_actor_sends_each_envs_episodes_and_one_action_batch_per_step(
     actor = ros.add(ActorNode(context=ros.context, parameter_overrides=overrides(
         preset="tiny", wait_for_weights=False, hold_for_learner="false",
         max_episodes=EPISODES)))
-    ros.spin_until(lambda: actor.finished.done(), 180, f"{EPISODES} episodes of 2 envs")
-    assert actor.finished.result() is True and actor.loop.num_envs == 2
+    ros.spin_until(lambda: actor.finished.done(), 180, f"{EPISODES} episodes of {num_envs} envs")
+    assert actor.finished.result() is True and actor.loop.num_envs == num_envs
     ros.spin_until(lambda: len(inserted) >= EPISODES, 10, "the inserts")
 
     episodes = {chunk.episode_id: chunk for chunk, accepted in inserted if accepted}
@@ -65,19 +69,21 @@ def test_a_batched_actor_sends_each_envs_episodes_and_one_action_batch_per_step(
         assert not columns["is_first"][1:].any() and not columns["is_last"][:-1].any()
         assert len({tuple(g) for g in columns["goal"]}) == 1  # one goal per episode
     # which env each episode ran in, from the batches the bridge published
-    env_of = {o.episode_id: i for batch in seen["observation_batch"]
+    env_of = {o.episode_id: batch.first_env + i for batch in seen["observation_batch"]
               for i, o in enumerate(batch.observations)}
-    assert {env_of[e] for e in episodes} == {0, 1}, "episodes from both envs"
+    assert {env_of[e] for e in episodes} == set(range(num_envs)), "episodes from every env"
     goals = {e: tuple(np.round(c.columns["goal"][0], 6)) for e, c in episodes.items()}
     assert len(set(goals.values())) == EPISODES, "each episode its own goal"
 
-    # one ActionBatch per ObservationBatch, answering it row by row
+    # one ActionBatch per ObservationBatch (per group's batch), answering it row by row
     ros.spin_for(0.5)
-    observed = [[(o.episode_id, o.step) for o in b.observations]
+    observed = [(b.first_env, [(o.episode_id, o.step) for o in b.observations])
                 for b in seen["observation_batch"]]
-    answered = [[(a.episode_id, a.step) for a in b.actions] for b in seen["action_batch"]]
-    assert all(len(keys) == 2 for keys in observed + answered)
-    assert answered == observed[:len(answered)] and len(observed) - len(answered) <= 1
+    answered = [(b.first_env, [(a.episode_id, a.step) for a in b.actions])
+                for b in seen["action_batch"]]
+    assert all(len(keys) == size for _, keys in observed + answered)
+    assert {first for first, _ in observed} == set(range(0, num_envs, size))
+    assert answered == observed[:len(answered)] and len(observed) - len(answered) <= groups
     assert not seen["observation"] and not seen["action"]
     assert actor.counts["env_steps"] >= EPISODES * EPISODE_STEPS
     assert actor.counts["bad_observations"] == 0

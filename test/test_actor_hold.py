@@ -128,3 +128,31 @@ def test_an_actor_waits_for_the_first_weights_then_acts_with_them(ros_mt, tmp_pa
     mine = actor.agent.acting_weights()
     for name, tensor in agent.acting_weights().items():
         assert (mine[name] == tensor).all(), name
+
+
+def test_what_asks_while_a_hold_is_on_goes_with_it(ros):
+    """Two groups of a robot that steps in groups both wait for one allowance: neither answer
+    is lost (each runs once), and none runs before the replay allows."""
+    from myoe_msgs.srv import MayInsert
+
+    from myoe_agent.nodes.ratio_hold import RatioHold
+
+    answers = [False, False, True]  # refuse twice, then allow
+
+    def may_insert(request, response):
+        response.allowed = answers.pop(0) if answers else True
+        response.message = "" if response.allowed else "the learner lags"
+        return response
+
+    server = ros.node("replay_stand_in")
+    server.create_service(MayInsert, "may_insert", may_insert)
+    hold = RatioHold(ros.node("actor_side"), "may_insert", lambda: 0)
+    ran: list[str] = []
+    hold.wait_then(lambda: ran.append("group 0"))
+    hold.wait_then(lambda: ran.append("group 2"))
+    assert hold.waiting and not ran
+    ros.spin_until(lambda: len(ran) == 2, 10, "both groups released")
+    assert ran == ["group 0", "group 2"] and not answers and not hold.waiting
+    assert hold.counts["holds"] == 1
+    ros.spin_for(0.3)
+    assert ran == ["group 0", "group 2"], "each ran once"

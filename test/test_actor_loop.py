@@ -394,8 +394,8 @@ def test_a_batch_of_envs_keeps_each_envs_actions_as_drawn(closing):
 def test_a_wrong_batch_or_a_row_out_of_order_is_refused_and_a_repeat_ignored(closing):
     loop, _, log = make_batch_loop(2)
     closing(loop)
-    assert loop.observe_batch([batch_row(0, 0)], [1], [0]) is None
-    assert log.said("error", "a batch of 1 observations for 2 envs")
+    assert loop.observe_batch([batch_row(1, 0)] * 2, [1, 2], [0, 0], first=1) is None
+    assert log.said("error", "a batch of 2 observations from env 1 for 2 envs")
     assert loop.observe_batch([batch_row(0, 0), batch_row(1, 3)], [1, 2], [0, 3]) is None
     assert loop.counts["bad_observations"] == 2
     envs = Envs([1, 3])
@@ -403,3 +403,48 @@ def test_a_wrong_batch_or_a_row_out_of_order_is_refused_and_a_repeat_ignored(clo
     rows = [batch_row(0, 1, last=True), batch_row(1, 2, last=True)]  # a reset mid-episode
     out = loop.observe_batch(rows, [1, 2], [1, 2])
     assert [e.episode_id for e in out.ended] == [2] and loop.counts["train_episodes"] == 2
+
+
+class CountingAgent(FakeBatchAgent):
+    """A recurrent fake: its state counts each row's steps since the episode's first (0 there);
+    the action is [env, that count]. Takes a state of exactly its batch's rows."""
+
+    def initial_state(self, n: int) -> dict[str, np.ndarray]:
+        return {"count": np.full(n, -100.0, np.float32)}
+
+    def act_drawn(self, batch, state, mode):
+        n = len(batch["state"])
+        self.calls.append(list(mode))
+        assert state is not None and state["count"].shape == (n,)
+        count = np.where(batch["is_first"], 0.0, state["count"] + 1).astype(np.float32)
+        action = np.stack([batch["state"][:, 0], count], 1).astype(np.float32)
+        return action, action, {"count": count}
+
+
+def test_envs_in_groups_act_on_their_own_rows_of_the_state(closing):
+    """A robot that steps 4 envs in 2 groups sends each group's rows apart (first_env 0, 2):
+    one pass per group, each env's recurrent state carried by its own row."""
+    agent = CountingAgent()
+    loop = ActorLoop(agent, SPEC, ActorSettings(wait_for_weights=False), Log(), Clock(),
+                     num_envs=4)
+    closing(loop)
+    envs = Envs([3, 2, 4, 3])
+    outs = []
+    for _ in range(7):
+        rows, ids, steps = envs.rows()
+        for first in (0, 2):
+            outs.append(loop.observe_batch(rows[first:first + 2], ids[first:first + 2],
+                                           steps[first:first + 2], first))
+        envs.advance()
+    assert all(o is not None and o.actions.shape == (2, 2) for o in outs)
+    assert len(agent.calls) == 14 and all(len(c) == 2 for c in agent.calls)
+    assert loop.state["count"].shape == (4,)
+    chunks = [c for o in outs for c in o.chunks]
+    assert len(chunks) >= 5 and {int(c.columns["state"][0, 0]) for c in chunks} == {0, 1, 2, 3}
+    for chunk in chunks:  # every env's actions count its own steps: its state row alone
+        env = int(chunk.columns["state"][0, 0])
+        np.testing.assert_array_equal(chunk.columns["state"][:, 0], env)
+        np.testing.assert_array_equal(chunk.columns["action"][:-1, 0], env)
+        np.testing.assert_array_equal(chunk.columns["action"][:-1, 1],
+                                      np.arange(len(chunk.columns["reward"]) - 1))
+    assert loop.observe_batch(*[x[2:] for x in envs.rows()], first=3) is None, "past env 3"

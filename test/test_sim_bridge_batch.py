@@ -1,7 +1,8 @@
 """A sim bridge with num_envs N > 1: the env batch without ROS (ids unique across the envs,
 seeds of their own, an env that ends restarts on its own while the others step, a reset in the
 middle), and the node over real DDS (ObservationBatch/ActionBatch, get_spec's num_envs, stale
-and bad batches); with N = 1 the node has the robot interface's topics only."""
+and bad batches), and in groups (a batch per group, each stepped on its own actions); with
+N = 1 the node has the robot interface's topics only."""
 
 import numpy as np
 from myoe_msgs.msg import ActionBatch, ObservationBatch
@@ -97,6 +98,61 @@ def test_a_batched_bridge_steps_its_envs_in_lockstep_over_dds(ros):
     got = stats()
     assert got["steps"] == 6 and got["episodes"] == 2 and got["num_envs"] == 2
     assert len(batches) == 5
+
+
+def test_a_bridge_in_groups_steps_each_group_on_its_own_actions(ros):
+    """num_envs 4 in 2 groups: a batch per group (first_env 0 and 2); answering one group
+    steps that group alone and publishes its next batch at once, while the other waits."""
+    bridge = start_bridge(ros, num_envs=4, groups=2)
+    client = ros.node("client")
+    batches: list[ObservationBatch] = []
+    client.create_subscription(ObservationBatch, "observation_batch", batches.append, qos.STEPS)
+    pub = client.create_publisher(ActionBatch, "action_batch", qos.STEPS)
+    ros.spin_until(lambda: bridge.batch_topics.pub.get_subscription_count() > 0
+                   and pub.get_subscription_count() > 0, 10, "matching")
+    assert ros.call(client.create_client(Reset, "reset"), Reset.Request(seed=0)).success
+    ros.spin_until(lambda: len(batches) >= 2, 10, "a batch per group")
+    assert [(b.first_env, len(b.observations)) for b in batches] == [(0, 2), (2, 2)]
+    ids = [o.episode_id for b in batches for o in b.observations]
+    assert len(set(ids)) == 4
+
+    def act(batch, first=None, count=2):
+        obs = batch.observations
+        msg = conversions.make_action_batch(
+            np.zeros((count, 2), np.float32), episode_ids=[o.episode_id for o in obs][:count],
+            steps=[o.step for o in obs][:count], stamp=client.get_clock().now().to_msg(),
+            first_env=batch.first_env if first is None else first)
+        pub.publish(msg)
+
+    stats_client = client.create_client(Stats, "stats")
+
+    def stats():
+        got = ros.call(stats_client, Stats.Request())
+        return dict(zip(got.keys, got.values))
+
+    act(batches[1], first=1)  # not a group's first env: rejected
+    act(batches[1], count=1)  # one action for a group of two: rejected
+    ros.spin_until(lambda: stats()["rejected_actions"] == 2, 10, "the rejected count")
+    act(batches[1])  # group 2 steps alone, twice; group 0 stays at step 0
+    ros.spin_until(lambda: len(batches) >= 3, 10, "group 2's next batch")
+    act(batches[2])
+    ros.spin_until(lambda: len(batches) >= 4, 10, "group 2's batch after that")
+    assert [(b.first_env, [o.step for o in b.observations]) for b in batches[2:]] == [
+        (2, [1, 1]), (2, [2, 2])]
+    assert bridge.batch.keys[:2] == [(ids[0], 0), (ids[1], 0)]
+    act(batches[1])  # answers group 2's old step: stale
+    ros.spin_until(lambda: stats()["stale_actions"] == 1, 10, "the stale count")
+    act(batches[0])  # group 0 steps now
+    ros.spin_until(lambda: len(batches) >= 5, 10, "group 0's next batch")
+    assert batches[4].first_env == 0 and [o.step for o in batches[4].observations] == [1, 1]
+    assert stats()["steps"] == 6
+
+
+def test_groups_must_divide_num_envs(ros):
+    import pytest
+
+    with pytest.raises(ValueError, match="groups must be at least 1 and divide num_envs"):
+        start_bridge(ros, num_envs=4, groups=3)
 
 
 def test_with_one_env_the_bridge_has_the_robot_interfaces_topics_only(ros):

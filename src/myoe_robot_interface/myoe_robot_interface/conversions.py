@@ -130,10 +130,12 @@ def observation_batch_to_rows(msg: ObservationBatch) -> tuple[list[dict[str, np.
 
 
 def make_action_batch(actions: np.ndarray, *, episode_ids: list[int], steps: list[int],
-                      stamp: Time, policy_version: int = 0) -> ActionBatch:
-    """One Action per row of `actions` [N, action_dim], answering (episode_ids[i], steps[i])."""
+                      stamp: Time, policy_version: int = 0, first_env: int = 0) -> ActionBatch:
+    """One Action per row of `actions` [N, action_dim], answering (episode_ids[i], steps[i])
+    of the batch whose first env is `first_env`."""
     msg = ActionBatch()
     msg.header.stamp = stamp
+    msg.first_env = first_env
     msg.actions = [make_action(values, episode_id=episode_id, step=step, stamp=stamp,
                                policy_version=policy_version)
                    for values, episode_id, step in zip(actions, episode_ids, steps)]

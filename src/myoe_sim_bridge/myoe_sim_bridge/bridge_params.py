@@ -20,6 +20,7 @@ class BridgeParams:
     options: dict[str, Any]  # make_env's keyword arguments
     frame_id: str
     num_envs: int
+    groups: int
 
 
 def declare_bridge_params(node: Node) -> BridgeParams:
@@ -52,7 +53,15 @@ def declare_bridge_params(node: Node) -> BridgeParams:
                               "ObservationBatch/ActionBatch topics)")
     if num_envs < 1:
         raise ValueError(f"num_envs must be at least 1, got {num_envs}")
-    return BridgeParams(robot, task, options, frame_id, num_envs)
+    groups = params.declare(node, "groups", 1, "step the num_envs envs in this many groups of "
+                            "num_envs / groups, each published as its own ObservationBatch as "
+                            "soon as its actions arrive: the simulator steps one group while "
+                            "the actor computes another's actions (2 overlaps the two on two "
+                            "cores; 1: the whole batch at once)")
+    if groups < 1 or num_envs % groups or (groups > 1 and num_envs == 1):
+        raise ValueError(f"groups must be at least 1 and divide num_envs ({num_envs}) with "
+                         f"num_envs > 1, got {groups}")
+    return BridgeParams(robot, task, options, frame_id, num_envs, groups)
 
 
 def _declare_cameras(node: Node) -> tuple[str, ...]:

@@ -7,6 +7,8 @@ in every env (env i seeded with seed * N + i: distinct for every env and seed, a
 seed for N = 1); `step(actions)` applies one action per env, except to an env whose last
 observation ended its episode: that env starts its next episode on its own (its random stream
 goes on) while the others step, so the batch never waits for an episode to end.
+`step(actions, first)` steps only the envs first .. first + len(actions) - 1 (a group of a
+bridge that steps in groups).
 """
 
 from __future__ import annotations
@@ -81,14 +83,17 @@ class EnvBatch:
         self.running = True
         return out
 
-    def step(self, actions: Sequence[np.ndarray]) -> tuple[list[Obs], list[Finished]]:
-        """One action per env (already within the spec's bounds; ignored for an env whose
-        episode has ended, which starts its next one): the next observations, and the episodes
-        that ended with them."""
-        if len(actions) != len(self.envs):
-            raise ValueError(f"{len(actions)} actions for {len(self.envs)} envs")
+    def step(self, actions: Sequence[np.ndarray],
+             first: int = 0) -> tuple[list[Obs], list[Finished]]:
+        """One action per env of envs first.. (already within the spec's bounds; ignored for an
+        env whose episode has ended, which starts its next one): their next observations, and
+        the episodes that ended with them."""
+        if first < 0 or len(actions) == 0 or first + len(actions) > len(self.envs):
+            raise ValueError(f"{len(actions)} actions from env {first} for {len(self.envs)} "
+                             f"envs")
         out, finished = [], []
-        for i, (env, action) in enumerate(zip(self.envs, actions)):
+        for i, action in enumerate(actions, first):
+            env = self.envs[i]
             if self.last[i]["is_last"]:
                 obs = env.reset(None)
                 self._start(i, obs)

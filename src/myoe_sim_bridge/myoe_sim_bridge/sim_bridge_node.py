@@ -17,8 +17,9 @@ reset in the middle of an episode first republishes the current observation with
 With `num_envs` N > 1 it steps N environments of the task in lockstep (env_batch.EnvBatch:
 episode ids unique across the envs, env i seeded with seed * N + i) over the batch topics of
 batch_topics.BatchTopics instead of observation/action; `get_spec` says num_envs; joint_states
-and the camera topics show env 0. With N = 1 (the default) the topics and messages are a
-hardware driver's.
+and the camera topics show env 0. With `groups` G > 1 it steps the envs in G groups, each its
+own batch, so the simulator steps one while the actor computes another's actions
+(batch_topics). With N = 1 (the default) the topics and messages are a hardware driver's.
 """
 
 from __future__ import annotations
@@ -65,7 +66,7 @@ class SimBridgeNode(Node):
             self.sub_action = self.create_subscription(Action, "action", self.on_action,
                                                        qos.STEPS)
         else:
-            self.batch_topics = BatchTopics(self, self.batch)
+            self.batch_topics = BatchTopics(self, self.batch, p.groups)
         self.pub_joints = self.create_publisher(JointState, "joint_states", 10)
         self.pub_images = {name: self.create_publisher(Image, f"camera/{name}/image_raw", 10)
                            for name in self.spec.camera_names}
@@ -76,7 +77,8 @@ class SimBridgeNode(Node):
             f"{p.robot}/{self.spec.task}: state {self.spec.state_dim}, cameras "
             f"{list(self.spec.camera_names)}, action {self.spec.action_dim}, "
             f"{self.spec.max_episode_steps} steps per episode"
-            f"{f', {n} envs in lockstep' if n > 1 else ''}; waiting for reset")
+            f"{f', {n} envs in lockstep' if n > 1 else ''}"
+            f"{f' in {p.groups} groups' if p.groups > 1 else ''}; waiting for reset")
 
     # --- episodes ----------------------------------------------------------------------------
 

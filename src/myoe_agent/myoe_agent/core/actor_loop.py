@@ -12,10 +12,12 @@ eval episode, and the eval schedule moves on (after every `eval_interval` train 
 
 A robot that steps N environments at once (num_envs > 1, a batched sim bridge) goes through
 `observe_batch()`: one row per env, one `agent.act_drawn` on the N rows (each env in the mode of
-its own episode, core.env_slot), N actions back. Each env has its own episode buffer and id; an env
-whose episode ends is counted and its episode handed over on its own while the others go on,
-and it starts its next episode (the robot resets it) with the mode the schedule gives then: a
-round of `eval_episodes` is the next that many episodes to start, in whichever envs.
+its own episode, core.env_slot), N actions back; or, from a robot that steps its envs in groups,
+the rows of one group, acted on with their rows of the recurrent state. Each env has its own
+episode buffer and id; an env whose episode ends is counted and its episode handed over on its
+own while the others go on, and it starts its next episode (the robot resets it) with the mode
+the schedule gives then: a round of `eval_episodes` is the next that many episodes to start, in
+whichever envs.
 
 Between episodes the node asks `next_episode()`: False once `max_episodes` are done, after which
 `may_finish()` says when every insert has been answered, or STOP_WAIT_S have passed. A reset the
@@ -236,21 +238,26 @@ class ActorLoop:
         return StepOut(action=action[0], chunks=self._ready_chunks(slot))
 
     def observe_batch(self, rows: Sequence[Mapping[str, np.ndarray]],
-                      episode_ids: Sequence[int], steps: Sequence[int]) -> BatchOut | None:
-        """One observation row per env (env i's at index i): the N actions of one forward
-        pass, the chunks ready and the episodes that ended; None when the batch is refused
-        (a wrong number of rows, or a row its env's episode cannot take). An env's last row
-        sent again (a reset in the middle repeats it for an env whose episode had just ended)
+                      episode_ids: Sequence[int], steps: Sequence[int],
+                      first: int = 0) -> BatchOut | None:
+        """One observation row per env of envs first.. (env first + i's at index i; all N
+        unless the robot steps in groups): their actions from one forward pass, the chunks
+        ready and the episodes that ended; None when the batch is refused (rows for envs the
+        robot does not have, or a row its env's episode cannot take). An env's last row sent
+        again (a reset in the middle repeats it for an env whose episode had just ended)
         changes nothing."""
-        if not len(rows) == len(episode_ids) == len(steps) == self.num_envs:
+        count = len(rows)
+        if not (count == len(episode_ids) == len(steps) and count and first >= 0
+                and first + count <= self.num_envs):
             self.bad_observation(episode_ids[0] if len(episode_ids) else 0,
                                  steps[0] if len(steps) else 0,
-                                 EpisodeError(f"a batch of {len(rows)} observations for "
-                                              f"{self.num_envs} envs"))
+                                 EpisodeError(f"a batch of {count} observations from env "
+                                              f"{first} for {self.num_envs} envs"))
             return None
+        slots = self.slots[first:first + count]
         repeat = [bool(r["is_last"]) and not r["is_first"] and not s.buffer.active
-                  and i == s.episode_id for s, r, i in zip(self.slots, rows, episode_ids)]
-        for slot, row, episode_id, step, again in zip(self.slots, rows, episode_ids, steps,
+                  and i == s.episode_id for s, r, i in zip(slots, rows, episode_ids)]
+        for slot, row, episode_id, step, again in zip(slots, rows, episode_ids, steps,
                                                       repeat):
             if not again and not self._add(slot, row, episode_id, step):
                 return None
@@ -258,10 +265,9 @@ class ActorLoop:
         batch = {k: np.stack([np.asarray(r[k]) for r in rows])
                  for k in self.spec.observation_shapes()}
         batch["is_first"] = np.array([bool(r["is_first"]) for r in rows])
-        actions, drawn, self.state = self.agent.act_drawn(batch, self.state,
-                                                          [s.mode for s in self.slots])
+        actions, drawn = self._act_rows(batch, first, count, [s.mode for s in slots])
         out = BatchOut(actions=actions)
-        for slot, row, row_drawn, again in zip(self.slots, rows, drawn, repeat):
+        for slot, row, row_drawn, again in zip(slots, rows, drawn, repeat):
             if again:  # the last observation of an episode already ended, sent again
                 continue
             if row["is_last"]:
@@ -272,6 +278,22 @@ class ActorLoop:
                 slot.buffer.add_action(row_drawn)  # the episode keeps the action as drawn
                 out.chunks += self._ready_chunks(slot)
         return out
+
+    def _act_rows(self, batch: dict[str, np.ndarray], first: int, count: int,
+                  modes: list[str]) -> tuple[np.ndarray, np.ndarray]:
+        """agent.act_drawn on the rows of envs first .. first + count - 1, with their rows of
+        the recurrent state (all of it for a whole batch)."""
+        if count == self.num_envs:
+            actions, drawn, self.state = self.agent.act_drawn(batch, self.state, modes)
+            return actions, drawn
+        if self.state is None:
+            self.state = self.agent.initial_state(self.num_envs)
+        rows = slice(first, first + count)
+        actions, drawn, state = self.agent.act_drawn(
+            batch, {k: v[rows] for k, v in self.state.items()}, modes)
+        for key, value in state.items():
+            self.state[key][rows] = value
+        return actions, drawn
 
     def _add(self, slot: EnvSlot, row: Mapping[str, np.ndarray], episode_id: int,
              step: int) -> bool:

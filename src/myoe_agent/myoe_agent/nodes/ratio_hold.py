@@ -52,24 +52,28 @@ class RatioHold:
         self.timer = node.create_timer(POLL_S, self._poll, callback_group=callback_group)
         self.timer.cancel()
         self.counts = {"held_s": 0.0, "holds": 0}
-        self._then: Callable[[], None] | None = None
+        self._then: list[Callable[[], None]] = []  # what waits for the next allowance
         self._future = None
         self._since = self._last_log = 0.0
         self._refused = False
 
     @property
     def waiting(self) -> bool:
-        return self._then is not None
+        return bool(self._then)
 
     def wait_then(self, then: Callable[[], None]) -> None:
-        """Call `then` once the replay server allows the next episode (at once, usually)."""
-        self._then, self._refused = then, False
+        """Call `then` once the replay server allows the next episode (at once, usually). What
+        asks while a wait is on (another group of a robot that steps in groups) goes with it."""
+        self._then.append(then)
+        if len(self._then) > 1:
+            return
+        self._refused = False
         self._since = self._last_log = time.monotonic()
         self.timer.reset()
         self._poll()
 
     def _poll(self) -> None:
-        if self._then is None or self._future is not None:
+        if not self._then or self._future is not None:
             return
         if self.in_flight() > 0:  # the last episode must be counted before we ask
             return
@@ -93,9 +97,10 @@ class RatioHold:
             if held >= LOG_EVERY_S:
                 self.node.get_logger().info(f"rate limiter released the actor after "
                                             f"{held:.0f} s")
-        then, self._then = self._then, None
+        waiting, self._then = self._then, []
         self.timer.cancel()
-        then()
+        for then in waiting:
+            then()
 
     def _note(self, reason: str) -> None:
         now = time.monotonic()
@@ -107,6 +112,6 @@ class RatioHold:
 
     def stats(self) -> dict[str, float]:
         held = self.counts["held_s"] + (time.monotonic() - self._since
-                                        if self._then is not None and self._refused else 0.0)
+                                        if self._then and self._refused else 0.0)
         return {"held_s": round(held, 3), "holds": self.counts["holds"],
                 "held_now": float(self.waiting and self._refused)}
