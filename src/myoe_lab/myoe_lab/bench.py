@@ -92,17 +92,21 @@ def closed_loop(report: Report, args: argparse.Namespace) -> None:
     from myoe_lab import bench_graph
 
     report.section(f"1. closed loop, preset {args.preset}, eval mode, 1 actor, N envs per "
-                   "sim bridge (one batch message and one forward pass per step of the N)")
+                   "sim bridge (one batch message and one forward pass per step of the N; "
+                   "with G groups, per group: the bridge steps one while the actor acts on "
+                   "another)")
 
     def load() -> str:
         return "  [load " + ", ".join(f"{v:.1f}" for v in os.getloadavg()) + "]"
 
     bench_graph.closed_loop_rows(report.say, args.robot, args.task, args.preset,
-                                         args.seconds, args.episode_steps, (1, 2, 4), load)
+                                 args.seconds, args.episode_steps, (1, 2, 4), load,
+                                 groups=(1, 2))
     report.flush()
     report.say("the same, the graph's nodes with OMP_NUM_THREADS=1:")
     bench_graph.closed_loop_rows(report.say, args.robot, args.task, args.preset, args.seconds,
-                                 args.episode_steps, (1, 2, 4), load, {"OMP_NUM_THREADS": "1"})
+                                 args.episode_steps, (1, 2, 4), load, {"OMP_NUM_THREADS": "1"},
+                                 (1, 2))
 
 
 def latency(report: Report, args: argparse.Namespace) -> None:

@@ -10,7 +10,9 @@ episode length, one right after the other in the same run at each N, so the rati
 a noisy machine: graph / in-process at equal N, and N / 1 through the graph and in-process.
 The graph loop is the real one: sim_bridge and actor as separate processes over DDS. The
 in-process loop steps the same N envs (myoe_sim_bridge.env_batch, as the bridge does) and acts
-on their N rows in one agent.act.
+on their N rows in one agent.act. With the bridge's `groups` G > 1 (`--groups`) the graph
+steps the N envs in G groups, each its own batch and forward pass, so the simulator steps one
+group while the actor acts on another; the in-process loop stays one serial loop over all N.
 """
 
 from __future__ import annotations
@@ -87,11 +89,11 @@ def _inprocess_batch(robot: str, task: str, preset: str, steps: int, episode_ste
 
 def graph_env_steps_per_s(num_actors: int, robot: str, task: str, preset: str, seconds: float,
                           episode_steps: int, node_env: dict[str, str] | None = None,
-                          num_envs: int = 1) -> GraphRate:
+                          num_envs: int = 1, groups: int = 1) -> GraphRate:
     """Sum over actors of env steps/s: `num_actors` sim_bridge + actor pairs (eval mode, no
-    learner or replay server; each bridge stepping `num_envs` envs) started as bringup starts
-    them (with `node_env` added to their environment), counted over a window after warm-up,
-    polled every second."""
+    learner or replay server; each bridge stepping `num_envs` envs in `groups` groups) started
+    as bringup starts them (with `node_env` added to their environment), counted over a window
+    after warm-up, polled every second."""
     import tempfile
 
     import rclpy
@@ -105,7 +107,8 @@ def graph_env_steps_per_s(num_actors: int, robot: str, task: str, preset: str, s
     graph = launch.Graph({
         "num_actors": num_actors, "num_envs": num_envs, "agent": {"preset": preset},
         "robot": {"parameters": {"robot": robot, "task": task, "seed": 0,
-                                 "max_episode_steps": episode_steps}},
+                                 "max_episode_steps": episode_steps,
+                                 **({"groups": groups} if groups > 1 else {})}},
         # no learner here: the actor acts with its own initial weights instead of waiting
         "actor": {"parameters": {"mode": "eval", "wait_for_weights": False}}},
         log_dir=Path(logs.name))
@@ -222,26 +225,37 @@ def act_latency_ms(preset: str, cameras: tuple[str, ...], calls: int,
 def closed_loop_rows(say: Callable[[str], None], robot: str, task: str, preset: str,
                      seconds: float, episode_steps: int, envs: Sequence[int] = (1, 2, 4),
                      load: Callable[[], str] = lambda: "",
-                     node_env: dict[str, str] | None = None) -> dict[int, tuple[float, float]]:
+                     node_env: dict[str, str] | None = None,
+                     groups: Sequence[int] = (1,)) -> dict[tuple[int, int], tuple[float, float]]:
     """At each N of `envs`: env steps/s through the graph (its nodes' environment plus
-    `node_env`), then in-process right after (the same number of steps), and their ratio; then
-    the N / first-N ratios. Returns {N: (graph, in-process)}."""
+    `node_env`) with the bridge stepping in each of `groups` that divides N (1: the whole
+    batch at once), then in-process right after (the same number of steps, one serial loop),
+    and each graph row's ratio to it; then the N / first-N ratios. Returns {(N, groups):
+    (graph, in-process)}."""
     import torch
 
-    rates: dict[int, tuple[float, float]] = {}
+    rates: dict[tuple[int, int], tuple[float, float]] = {}
     for n in envs:
-        graph = graph_env_steps_per_s(1, robot, task, preset, seconds, episode_steps,
-                                      node_env, num_envs=n)
+        rows = {g: graph_env_steps_per_s(1, robot, task, preset, seconds, episode_steps,
+                                         node_env, num_envs=n, groups=g)
+                for g in groups if n % g == 0 and (g == 1 or n > 1)}
         torch.set_num_threads(1)  # one process stepping and acting, as the graph's actor
-        local = inprocess_steps_per_s(robot, task, preset, max(500, int(graph.mean * seconds)),
+        most = max(r.mean for r in rows.values())
+        local = inprocess_steps_per_s(robot, task, preset, max(500, int(most * seconds)),
                                       episode_steps, n)
-        rates[n] = (graph.mean, local)
-        say(f"N={n}: in-process {local:8.1f} env steps/s;  ROS graph {graph.text()}   "
-            f"graph/in-process {graph.mean / local:.2f}  (target 0.90){load()}")
-    base = envs[0]
-    for n in envs[1:]:
-        say(f"N={n} / N={base}: graph {rates[n][0] / rates[base][0]:.2f}  (target 2.00 at N=4) "
-            f"  in-process {rates[n][1] / rates[base][1]:.2f}")
+        for g, graph in rows.items():
+            rates[(n, g)] = (graph.mean, local)
+            label = f"N={n}" + (f", {g} groups" if g > 1 else "")
+            say(f"{label + ':':<15} in-process {local:8.1f} env steps/s;  ROS graph "
+                f"{graph.text()}   graph/in-process {graph.mean / local:.2f}  (target 0.90)"
+                f"{load()}")
+    base = (envs[0], 1)
+    for n, g in rates:
+        if (n, g) == base:
+            continue
+        label = f"N={n}" + (f", {g} groups" if g > 1 else "")
+        say(f"{label} / N={base[0]}: graph {rates[(n, g)][0] / rates[base][0]:.2f}  (target "
+            f"2.00 at N=4)   in-process {rates[(n, g)][1] / rates[base][1]:.2f}")
     return rates
 
 
@@ -266,6 +280,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--calls", type=int, default=500, help="latency samples")
     parser.add_argument("--envs", type=int, nargs="+", default=[1, 2, 4],
                         help="environments per sim bridge, one row each")
+    parser.add_argument("--groups", type=int, nargs="+", default=[1, 2],
+                        help="the bridge's groups (sim_bridge parameter), a graph row each "
+                             "where they divide N")
     parser.add_argument("--out", help="also write the figures to this file")
     args = parser.parse_args(argv)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -292,11 +309,11 @@ def main(argv: list[str] | None = None) -> int:
     latency_rows(say, args.pixel_preset, ("front",), args.calls, args.envs)
     say("closed loop, eval mode, 1 sim bridge + 1 actor, N envs per bridge:" + load())
     closed_loop_rows(say, args.robot, args.task, args.preset, args.seconds, args.episode_steps,
-                     args.envs, load)
+                     args.envs, load, groups=args.groups)
     say("the same, the graph's nodes with OMP_NUM_THREADS=1 (no idle OpenMP threads spinning "
         "beside the other node):" + load())
     closed_loop_rows(say, args.robot, args.task, args.preset, args.seconds, args.episode_steps,
-                     args.envs, load, {"OMP_NUM_THREADS": "1"})
+                     args.envs, load, {"OMP_NUM_THREADS": "1"}, args.groups)
     if args.out:
         Path(args.out).write_text("\n".join(lines) + "\n")
     return 0
