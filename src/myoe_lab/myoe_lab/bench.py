@@ -5,8 +5,9 @@
 Sections, each figure beside the baseline it is a ratio to, measured in the same run:
   1. closed loop: env steps/s through the ROS graph (sim_bridge + actor processes over DDS)
      against the plain in-process loop with the same policy and simulator, for N = 1, 2, 4
-     environments per sim bridge acted on in one batch, with the ratios graph / in-process and
-     N / 1 (bench_graph);
+     environments per sim bridge acted on in one batch, and at N = 2, 4 also with the bridge
+     stepping them in 2 groups (the simulator steps one while the actor acts on the other),
+     with the ratios graph / in-process and N / 1 (bench_graph);
   2. actor inference latency p50/p99 per batch of N = 1, 2, 4 observations, state and 64x64
      image (bench_graph);
   3. learner updates/s, parameters and peak memory per preset, CPU and (with a GPU) CUDA

@@ -22,34 +22,52 @@ PEER_S = {"pixels": 16.7, "state": 7.1}  # the reference, 2 threads, fp32 (see t
 TARGET_S = {"pixels": 8.0, "state": 3.5}
 
 
-def measure(mode: str, threads: int, updates: int, timeout: float) -> dict | None:
-    """One bench_agent row of paper_12m in its own process, or None (failed or timed out)."""
+def measure(mode: str, threads: int, updates: int, timeout: float,
+            autocast: str | None = None) -> dict | None:
+    """One bench_agent row of paper_12m in its own process (runtime.autocast `autocast`, else
+    the preset's), or None (failed or timed out)."""
     from myoe_lab.bench_agent import measure_in_child
 
     return measure_in_child(["--preset", "paper_12m", "--updates", str(updates), "--warmup",
                              "1", "--acts", "5", "--threads", str(threads)]
-                            + (["--state-only"] if mode == "state" else []), timeout)
+                            + (["--state-only"] if mode == "state" else [])
+                            + (["--set", f"runtime.autocast={autocast}"] if autocast else []),
+                            timeout)
 
 
 def run(say: Callable[[str], None], updates: int = 2, timeout: float = 900.0) -> None:
+    """The four rows in the precision `auto` chooses; where that is bf16 (a CPU with native
+    bf16), the 2-thread rows once more in fp32, the reference's precision: the reference's
+    figures are compared with fp32 rows only (and they are another CPU's)."""
     from myoe_lab.bench_agent import precision
 
     for mode in ("pixels", "state"):
         for threads in (1, 2):
             load = os.getloadavg()[0]
             row = measure(mode, threads, updates, timeout)
-            label = f"paper_12m {mode:<6} {threads} thread{'s' if threads > 1 else ' '}"
-            if row is None:
-                say(f"{label}  failed or ran past {timeout:g} s  [load {load:.1f}]")
-                continue
-            seconds = row["median_s"]
-            times = ", ".join(f"{t:.1f}" for t in row["times_s"])
-            line = (f"{label}  {seconds:6.1f} s/update (timed: {times}; {precision(row)})  "
-                    f"params {row['params']['total']:,}  peak {row['peak_mib']:.0f} MiB")
-            if threads == 2:
-                line += (f"  reference {PEER_S[mode]} s (x{PEER_S[mode] / seconds:.2f} its "
-                         f"speed), target {TARGET_S[mode]} s")
-            say(f"{line}  [load {load:.1f}]")
+            say(_line(mode, threads, row, timeout, load, precision))
+            if threads == 2 and row is not None and row.get("autocast") == "bf16":
+                load = os.getloadavg()[0]
+                say(_line(mode, threads, measure(mode, threads, updates, timeout, "none"),
+                          timeout, load, precision))
+
+
+def _line(mode: str, threads: int, row: dict | None, timeout: float, load: float,
+          precision: Callable[[dict], str]) -> str:
+    label = f"paper_12m {mode:<6} {threads} thread{'s' if threads > 1 else ' '}"
+    if row is None:
+        return f"{label}  failed or ran past {timeout:g} s  [load {load:.1f}]"
+    seconds = row["median_s"]
+    times = ", ".join(f"{t:.1f}" for t in row["times_s"])
+    line = (f"{label}  {seconds:6.1f} s/update (timed: {times}; {precision(row)})  "
+            f"params {row['params']['total']:,}  peak {row['peak_mib']:.0f} MiB")
+    if threads == 2 and row.get("autocast") == "bf16":
+        line += f"  (bf16: not comparable with the fp32 reference {PEER_S[mode]} s)"
+    elif threads == 2:
+        ratio = PEER_S[mode] / seconds
+        line += (f"  reference {PEER_S[mode]} s fp32 on an AVX2 EPYC (x{ratio:.2f} its speed; "
+                 f"on another CPU only indicative), target {TARGET_S[mode]} s")
+    return f"{line}  [load {load:.1f}]"
 
 
 def main(argv: list[str] | None = None) -> int:
