@@ -5,6 +5,7 @@ and bad batches), and in groups (a batch per group, each stepped on its own acti
 N = 1 the node has the robot interface's topics only."""
 
 import numpy as np
+import pytest
 from myoe_msgs.msg import ActionBatch, ObservationBatch
 from myoe_msgs.srv import GetSpec, Reset, Stats
 from rclpy.parameter import Parameter
@@ -39,6 +40,10 @@ def test_each_env_has_its_own_ids_goals_and_restarts_on_its_own():
     assert [f.episode_id for f in finished] == [2, 3]
     obs, _ = batch.step(zero)
     assert batch.keys == [(4, 1), (5, 0), (6, 0)]
+    with pytest.raises(ValueError, match="2 actions for 3 envs"):
+        batch.step(zero[:2])  # the whole batch needs an action per env
+    with pytest.raises(ValueError, match="2 actions from env 2 for 3 envs"):
+        batch.step(zero[:2], 2)  # a group past the last env
     ends, finished = batch.interrupt()  # a reset in the middle: every episode ends here
     assert all(o["is_last"] for o in ends) and [f.episode_id for f in finished] == [4, 5, 6]
     batch.close()
@@ -149,8 +154,6 @@ def test_a_bridge_in_groups_steps_each_group_on_its_own_actions(ros):
 
 
 def test_groups_must_divide_num_envs(ros):
-    import pytest
-
     with pytest.raises(ValueError, match="groups must be at least 1 and divide num_envs"):
         start_bridge(ros, num_envs=4, groups=3)
 

@@ -238,25 +238,28 @@ def closed_loop_rows(say: Callable[[str], None], robot: str, task: str, preset: 
     for n in envs:
         rows = {g: graph_env_steps_per_s(1, robot, task, preset, seconds, episode_steps,
                                          node_env, num_envs=n, groups=g)
-                for g in groups if n % g == 0 and (g == 1 or n > 1)}
+                for g in groups if n % g == 0}
         torch.set_num_threads(1)  # one process stepping and acting, as the graph's actor
         most = max(r.mean for r in rows.values())
         local = inprocess_steps_per_s(robot, task, preset, max(500, int(most * seconds)),
                                       episode_steps, n)
         for g, graph in rows.items():
             rates[(n, g)] = (graph.mean, local)
-            label = f"N={n}" + (f", {g} groups" if g > 1 else "")
-            say(f"{label + ':':<15} in-process {local:8.1f} env steps/s;  ROS graph "
+            say(f"{_label(n, g) + ':':<15} in-process {local:8.1f} env steps/s;  ROS graph "
                 f"{graph.text()}   graph/in-process {graph.mean / local:.2f}  (target 0.90)"
                 f"{load()}")
     base = (envs[0], 1)
     for n, g in rates:
         if (n, g) == base:
             continue
-        label = f"N={n}" + (f", {g} groups" if g > 1 else "")
-        say(f"{label} / N={base[0]}: graph {rates[(n, g)][0] / rates[base][0]:.2f}  (target "
-            f"2.00 at N=4)   in-process {rates[(n, g)][1] / rates[base][1]:.2f}")
+        graph, local = rates[(n, g)]
+        say(f"{_label(n, g)} / N={base[0]}: graph {graph / rates[base][0]:.2f}  (target "
+            f"2.00 at N=4)   in-process {local / rates[base][1]:.2f}")
     return rates
+
+
+def _label(num_envs: int, groups: int) -> str:
+    return f"N={num_envs}" + (f", {groups} groups" if groups > 1 else "")
 
 
 def latency_rows(say: Callable[[str], None], preset: str, cameras: tuple[str, ...],

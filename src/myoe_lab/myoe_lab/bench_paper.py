@@ -39,21 +39,20 @@ def run(say: Callable[[str], None], updates: int = 2, timeout: float = 900.0) ->
     """The four rows in the precision `auto` chooses; where that is bf16 (a CPU with native
     bf16), the 2-thread rows once more in fp32, the reference's precision: the reference's
     figures are compared with fp32 rows only (and they are another CPU's)."""
-    from myoe_lab.bench_agent import precision
-
     for mode in ("pixels", "state"):
         for threads in (1, 2):
             load = os.getloadavg()[0]
             row = measure(mode, threads, updates, timeout)
-            say(_line(mode, threads, row, timeout, load, precision))
+            say(_line(mode, threads, row, timeout, load))
             if threads == 2 and row is not None and row.get("autocast") == "bf16":
                 load = os.getloadavg()[0]
                 say(_line(mode, threads, measure(mode, threads, updates, timeout, "none"),
-                          timeout, load, precision))
+                          timeout, load))
 
 
-def _line(mode: str, threads: int, row: dict | None, timeout: float, load: float,
-          precision: Callable[[dict], str]) -> str:
+def _line(mode: str, threads: int, row: dict | None, timeout: float, load: float) -> str:
+    from myoe_lab.bench_agent import precision
+
     label = f"paper_12m {mode:<6} {threads} thread{'s' if threads > 1 else ' '}"
     if row is None:
         return f"{label}  failed or ran past {timeout:g} s  [load {load:.1f}]"

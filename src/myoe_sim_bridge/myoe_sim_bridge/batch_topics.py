@@ -24,10 +24,8 @@ class BatchTopics:
     """The batch topics of `bridge` (a SimBridgeNode), which keeps the counts and the logs."""
 
     def __init__(self, bridge, batch: EnvBatch, groups: int = 1) -> None:
-        if groups < 1 or len(batch) % groups:
-            raise ValueError(f"{groups} groups do not divide {len(batch)} envs")
         self.bridge, self.batch = bridge, batch
-        self.size = len(batch) // groups  # envs per group
+        self.size = len(batch) // groups  # envs per group (bridge_params: groups divides N)
         self.pub = bridge.create_publisher(ObservationBatch, "observation_batch", qos.STEPS)
         self.sub = bridge.create_subscription(ActionBatch, "action_batch", self.on_actions,
                                               qos.STEPS)

@@ -58,7 +58,7 @@ def declare_bridge_params(node: Node) -> BridgeParams:
                             "soon as its actions arrive: the simulator steps one group while "
                             "the actor computes another's actions (2 overlaps the two on two "
                             "cores; 1: the whole batch at once)")
-    if groups < 1 or num_envs % groups or (groups > 1 and num_envs == 1):
+    if groups < 1 or num_envs % groups:  # (so groups > 1 needs num_envs > 1)
         raise ValueError(f"groups must be at least 1 and divide num_envs ({num_envs}) with "
                          f"num_envs > 1, got {groups}")
     return BridgeParams(robot, task, options, frame_id, num_envs, groups)

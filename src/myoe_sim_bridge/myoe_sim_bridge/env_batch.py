@@ -84,11 +84,15 @@ class EnvBatch:
         return out
 
     def step(self, actions: Sequence[np.ndarray],
-             first: int = 0) -> tuple[list[Obs], list[Finished]]:
-        """One action per env of envs first.. (already within the spec's bounds; ignored for an
-        env whose episode has ended, which starts its next one): their next observations, and
-        the episodes that ended with them."""
-        if first < 0 or len(actions) == 0 or first + len(actions) > len(self.envs):
+             first: int | None = None) -> tuple[list[Obs], list[Finished]]:
+        """One action per env, or per env of envs first.. when `first` is given (already within
+        the spec's bounds; ignored for an env whose episode has ended, which starts its next
+        one): their next observations, and the episodes that ended with them."""
+        if first is None:
+            if len(actions) != len(self.envs):
+                raise ValueError(f"{len(actions)} actions for {len(self.envs)} envs")
+            first = 0
+        elif first < 0 or len(actions) == 0 or first + len(actions) > len(self.envs):
             raise ValueError(f"{len(actions)} actions from env {first} for {len(self.envs)} "
                              f"envs")
         out, finished = [], []
