@@ -16,7 +16,12 @@ from torch import nn
 from myoe_agent.core.config import BehaviourConfig, HeadsConfig
 from myoe_agent.core.distributions import BoundedNormal
 from myoe_agent.core.networks import MLP
-from myoe_agent.core.preference_regret import intrinsic_reward, preference_regret
+from myoe_agent.core.preference_regret import (
+    RegretScale,
+    intrinsic_reward,
+    latent_regret,
+    preference_regret,
+)
 from myoe_agent.core.returns import gae, replay_returns
 from myoe_agent.core.scalar_heads import value_head
 
@@ -72,6 +77,8 @@ class ActorCritic(nn.Module):
         self.value = value_head(value_size, heads)  # heads.value_loss: mse or twohot
         self.slow_value = copy.deepcopy(self.value).requires_grad_(False)
         self.retnorm = ReturnNormalizer()
+        if cfg.regret_norm:
+            self.regret_scale = RegretScale()
 
     def dist(self, feat: Tensor) -> BoundedNormal:
         return self.dist_from_raw(self.policy(feat))
@@ -97,16 +104,23 @@ class ActorCritic(nn.Module):
         rep = ssm.rep_features(traj)[:, 1:]
         out = {"state_entropy": ssm.latent.dist(traj["prior"]).entropy(),
                "cont": wm.continue_prob(rep)}
-        pref = None
+        regret = None
         if ssm.preference:  # one call of the shared reward head for r^o and r^p
             both = wm.reward_value(torch.cat([rep, ssm.pref_features(traj)[:, 1:]], 0))
-            out["reward_rep"], pref = both.chunk(2, 0)
-            out["reward_pref"] = pref
+            out["reward_rep"], out["reward_pref"] = both.chunk(2, 0)
+            if cfg.regret_form == "latent":
+                regret = latent_regret(ssm.latent, traj["prior"], traj["pprior"],
+                                       wm.cfg.wm_loss.distance)
+            else:  # eq. 9
+                regret = preference_regret(out["reward_rep"], out["reward_pref"])
+            if cfg.regret_norm:
+                regret = self.regret_scale(regret, out["reward_rep"])
+            out["regret"] = regret
         else:
             out["reward_rep"] = wm.reward_value(rep)
-        out["reward"] = intrinsic_reward(out["reward_rep"], pref, out["state_entropy"],
+        out["reward"] = intrinsic_reward(out["reward_rep"], None, out["state_entropy"],
                                          cfg.reward_scale, cfg.regret_scale,
-                                         cfg.state_entropy_scale)
+                                         cfg.state_entropy_scale, regret=regret)
         return out
 
     def critic(self, feat: Tensor) -> tuple[Tensor, Tensor, Tensor]:
@@ -152,8 +166,9 @@ class ActorCritic(nn.Module):
                    "imag/alive": alive.mean(), "imag/return_scale": scale}
         if "reward_pref" in parts:
             metrics["imag/reward_pref"] = parts["reward_pref"].mean()
-            metrics["imag/regret"] = preference_regret(parts["reward_rep"],
-                                                       parts["reward_pref"]).mean()
+            metrics["imag/regret"] = parts["regret"].mean()  # the form in use, as scaled
+            metrics["imag/regret_std"] = parts["regret"].std()
+            metrics["imag/reward_pref_std"] = parts["reward_pref"].std()
         return losses, metrics, ret[:, 0].detach()
 
     def replay_value_loss(self, feat: Tensor, batch: dict[str, Tensor], start_return: Tensor,

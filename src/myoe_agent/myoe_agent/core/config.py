@@ -23,6 +23,8 @@ from typing import Any
 from myoe_agent.core.presets import AGENTS, DEFAULT_RECIPE, PRESETS, RECIPES
 
 NORMS = ("layer", "rms", "none")
+POLICY_INPUTS = ("latent", "latent_obs", "obs", "obs_pref")
+REGRET_FORMS = ("reward", "latent")
 ACTS = ("silu", "elu", "relu", "gelu", "tanh")
 
 
@@ -104,7 +106,9 @@ class HeadsConfig:
     # (the reconstruction everywhere cloned no better than "latent": docs/results.md); "obs",
     # the observation (or its reconstruction) alone, so the policy cannot key on the recurrent
     # state (our reading of why it clones handle-pull where latent_obs does not: not measured
-    # apart). A robot with cameras only acts on the latent
+    # apart); "obs_pref" (beyond the paper: eq. 8's s^p for the obs-reading policy), the
+    # observation plus the preference state s^p, so the preference reaches the policy without
+    # the recurrent state h. A robot with cameras only acts on the latent
     policy_input: str = "latent"
     policy_min_std: float = 0.1
     policy_max_std: float = 1.0
@@ -144,6 +148,16 @@ class BehaviourConfig:
     lam: float = 0.95
     reward_scale: float = 1.0  # eq. 9: r^o
     regret_scale: float = 1.0  # eq. 9: (r^p - r^o); paper 1.0, reference 0.5
+    # what the regret term measures (core/preference_regret.py): "reward", the paper's eq. 9,
+    # r^p - r^o from the shared reward head on the imagined preference and representation
+    # states; "latent" (beyond the paper, our form): the distance D(s^p, s^o) between the
+    # imagined preference and representation states (wm_loss.distance's D, as eq. 4f pulls
+    # q(s^p) toward q(s^o) on successful steps), which depends on the actions through s^o
+    # whichever preference core runs
+    regret_form: str = "reward"
+    # beyond the paper: divide the regret term by its running std and multiply it by r^o's,
+    # so it is neither lost in r^o nor swamps it whatever the reward head's scale (EMA 0.99)
+    regret_norm: bool = False
     state_entropy_scale: float = 3e-4  # eq. 9: alpha H[p(s^o)]
     actor_entropy: float = 3e-4  # eq. 13b alpha
     expert_scale: float = 0.5  # eq. 13c beta
@@ -410,10 +424,14 @@ def _validate(c: AgentConfig) -> None:
         raise ValueError("ssm.core 'torch_gru' has no blocks; set ssm.blocks to 1")
     _check_choice("heads.reward_loss", c.heads.reward_loss, ("mse", "symlog_mse", "twohot"))
     _validate_critic(c)
-    _check_choice("heads.policy_input", c.heads.policy_input, ("latent", "latent_obs", "obs"))
+    _check_choice("heads.policy_input", c.heads.policy_input, POLICY_INPUTS)
     _check_choice("wm_loss.distance", c.wm_loss.distance, ("mse", "neg_cosine", "l1"))
     _check_choice("wm_loss.distance_form", c.wm_loss.distance_form, ("paper", "reference"))
     _check_choice("wm_loss.mixture_l2", c.wm_loss.mixture_l2, ("sample", "logits"))
+    _check_choice("behaviour.regret_form", c.behaviour.regret_form, REGRET_FORMS)
+    if c.heads.policy_input == "obs_pref" and not c.ssm.preference:
+        raise ValueError("heads.policy_input 'obs_pref' reads the preference state s^p; the "
+                         "agent has no preference branch (ssm.preference false)")
     _check_choice("behaviour.expert_mask", c.behaviour.expert_mask, ("expert", "positive"))
     _check_choice("behaviour.expert_norm", c.behaviour.expert_norm, ("batch", "mask"))
     _check_choice("behaviour.expert_loss", c.behaviour.expert_loss, ("mse", "nll", "mse_std"))

@@ -98,6 +98,10 @@ DEFAULT_RECIPE = "selfimit"
 
 AGENTS: dict[str, dict[str, Any]] = {
     "myoe": {},
+    # The regret-off ablation: MYOE with only the regret term of eq. 9 removed (R = r^o +
+    # alpha H); the preference branch is still trained (eq. 4e-4f, 6) and still read by the
+    # expert mask and, where the config says so, by the policy.
+    "myoe_noregret": {"behaviour": {"regret_scale": 0.0}},
     # Drm-BC: no preference branch; intrinsic reward is reward plus state entropy.
     "dreamer_bc": {
         "ssm": {"preference": False},

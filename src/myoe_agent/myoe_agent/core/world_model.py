@@ -39,24 +39,31 @@ class WorldModel(nn.Module):
 
     @property
     def obs_policy_input(self) -> bool:
-        """heads.policy_input "latent_obs" or "obs", for a robot with vector observations (one
-        with cameras only acts on the latent)."""
-        return self.cfg.heads.policy_input in ("latent_obs", "obs") \
+        """heads.policy_input "latent_obs", "obs" or "obs_pref", for a robot with vector
+        observations (one with cameras only acts on the latent)."""
+        return self.cfg.heads.policy_input in ("latent_obs", "obs", "obs_pref") \
             and bool(self.decoder.vec_keys)
 
     @property
     def latent_policy_input(self) -> bool:
-        return not (self.obs_policy_input and self.cfg.heads.policy_input == "obs")
+        return not (self.obs_policy_input and self.cfg.heads.policy_input in ("obs", "obs_pref"))
+
+    @property
+    def pref_policy_input(self) -> bool:
+        """"obs_pref": the observation plus the preference state s^p (not h)."""
+        return self.obs_policy_input and self.cfg.heads.policy_input == "obs_pref"
 
     @property
     def policy_size(self) -> int:
         latent = self.ssm.policy_size if self.latent_policy_input else 0
-        return latent + (sum(self.decoder.vec_sizes) if self.obs_policy_input else 0)
+        pref = self.ssm.latent.feature_size if self.pref_policy_input else 0
+        return latent + pref + (sum(self.decoder.vec_sizes) if self.obs_policy_input else 0)
 
     def policy_features(self, state: dict[str, Tensor],
                         obs: dict[str, Tensor] | None = None) -> Tensor:
         """The policy's input (heads.policy_input): the SSM's policy features ("latent"), with
-        "latent_obs" also the (symlog) vector observation, with "obs" that alone: `obs`'s when
+        "latent_obs" also the (symlog) vector observation, with "obs" that alone, with
+        "obs_pref" that and the preference state s^p (eq. 8's s^p without h): `obs`'s when
         given (acting, replayed rows), else (imagined states) the decoder's reconstruction
         from [h, s^o], without gradient (the decoder learns from eq. 4b only)."""
         if not self.obs_policy_input:
@@ -67,6 +74,9 @@ class WorldModel(nn.Module):
         else:
             with torch.no_grad():
                 vec = self.decoder.mlp(self.ssm.rep_features(state))
+        if self.pref_policy_input:
+            pstoch = state["pstoch"]
+            return torch.cat([vec.to(pstoch.dtype), pstoch], -1)
         if not self.latent_policy_input:
             return vec.to(state["deter"].dtype)
         feat = self.ssm.policy_features(state)

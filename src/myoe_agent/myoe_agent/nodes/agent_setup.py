@@ -7,7 +7,7 @@ from typing import Any
 
 from rclpy.node import Node
 
-from myoe_agent.core.presets import DEFAULT_RECIPE
+from myoe_agent.core.presets import AGENTS, DEFAULT_RECIPE
 from myoe_robot_interface.params import declare
 from myoe_robot_interface.spec import RobotSpec
 
@@ -17,8 +17,7 @@ def declare_agent_params(node: Node) -> dict[str, Any]:
     return {
         "preset": declare(node, "preset", "cpu", "agent size preset: tiny, cpu, pixels_cpu, "
                           "paper_12m"),
-        "agent": declare(node, "agent", "myoe", "algorithm: myoe, dreamer_bc, mbc, mbc_rnn, "
-                         "mbc_vae"),
+        "agent": declare(node, "agent", "myoe", "algorithm: " + ", ".join(AGENTS)),
         "recipe": declare(node, "recipe", DEFAULT_RECIPE, "how the agent starts from its "
                           "demos: selfimit (bootstrap, and it also clones its own successful "
                           "episodes), bootstrap (pretraining, demos in every batch) or paper"),
