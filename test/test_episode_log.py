@@ -13,6 +13,7 @@ def row(mode: str, success: bool, env_steps: int = 0, ret: float = 0.0, episode_
         length: int = 150) -> episode_log.EpisodeRow:
     return episode_log.EpisodeRow(actor="a0/actor", episode_id=episode_id, mode=mode,
                                   train_episodes=0, eval_episodes=0, env_steps=env_steps,
+                                  train_env_steps=env_steps, eval_env_steps=0,
                                   episode_return=ret, success=success, length=length,
                                   policy_version=0, wall_s=0.0)
 
@@ -65,3 +66,31 @@ def test_mean_and_std_over_seeds():
     mean, std = mean_std([0.2, float("nan"), 0.4])  # a run without eval episodes: missing
     assert (mean, std) == (pytest.approx(0.3), pytest.approx(0.1))
     assert all(math.isnan(v) for v in mean_std([]))
+
+
+def test_train_and_eval_steps_are_counted_apart_and_old_csvs_get_them(tmp_path):
+    import types
+
+    from myoe_lab.evaluate import Progress, Protocol
+    progress = Progress(Protocol(env_steps=1000, eval_episodes=2))
+    total = 0
+    for mode, length in [("train", 150), ("eval", 100), ("eval", 120), ("train", 90)]:
+        total += length
+        progress.on_result(types.SimpleNamespace(
+            actor="a0/actor", episode_id=0, mode=mode, train_episodes=0, eval_episodes=0,
+            env_steps=total, episode_return=0.0, success=False, length=length,
+            policy_version=0))
+    rows = progress.rows
+    assert [r.train_env_steps for r in rows] == [150, 150, 150, 240]
+    assert [r.eval_env_steps for r in rows] == [0, 100, 220, 220]
+    assert rows[-1].env_steps == 460 and progress.train_steps == 240
+    # a results.csv from before the two columns: counted from the lengths in file order
+    path = tmp_path / "results.csv"
+    episode_log.write_csv(rows, path)
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    drop = [header.index("train_env_steps"), header.index("eval_env_steps")]
+    path.write_text("\n".join(",".join(v for i, v in enumerate(line.split(",")) if i not in drop)
+                              for line in lines) + "\n")
+    assert episode_log.read_csv(path) == rows
+    assert episode_log.first_n_success(rows, 1) == (0.0, 1)

@@ -3,11 +3,14 @@ process."""
 
 import csv
 import json
+import subprocess
+import sys
 
 import pytest
 
 from myoe_lab import evaluate, sweep
 from myoe_lab.in_process_run import ACTOR
+from myoe_lab.run_facts import PHASES, PhaseClock, RunningCells
 
 
 def protocol(tmp_path, **changes) -> evaluate.Protocol:
@@ -43,6 +46,46 @@ def test_a_cell_keeps_the_schedule_the_ratio_and_writes_the_graphs_files(tmp_pat
     assert (tmp_path / "cell" / "learner_metrics.csv").exists()
     assert len(list((tmp_path / "cell" / "demos").glob("*.safetensors"))) == 5
     assert sweep.cell_state(p) == "done"
+    # what the figures depend on, and where the time went
+    assert set(run["phases"]) == set(PHASES)
+    assert all(v >= 0 for v in run["phases"].values())
+    assert run["phases"]["pretrain_s"] > 0 and run["phases"]["update_s"] > 0
+    assert run["phases"]["env_s"] > 0 and run["phases"]["policy_s"] > 0
+    assert run["phases"]["eval_s"] > 0 and run["phases"]["replay_s"] > 0
+    assert sum(run["phases"].values()) == pytest.approx(run["wall_s"], rel=0.2, abs=3.0)
+    assert run["precision"] == "fp32" and run["threads"] >= 1  # tiny: autocast none
+    assert run["cpu"] and run["concurrent_cells"] >= 1
+    assert run["eval_env_steps"] == 8 * 50
+    evals = [r["success"] == "True" for r in rows if r["mode"] == "eval"]
+    assert run["success_first_n"] == pytest.approx(sum(evals[:4]) / 4)
+    assert [int(r["train_env_steps"]) for r in rows[:5]] == [50, 100, 150, 150, 150]
+    assert [int(r["eval_env_steps"]) for r in rows[:5]] == [0, 0, 0, 50, 100]
+
+
+def test_running_cells_count_live_processes_only(tmp_path):
+    with RunningCells(tmp_path) as cells:
+        assert cells.count() == 1 and cells.peak == 1
+        (tmp_path / "999999999").write_text("gone")  # a run that died without removing itself
+        other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+        try:
+            (tmp_path / str(other.pid)).write_text("")
+            assert cells.sample() == 2
+        finally:
+            other.kill()
+            other.wait()
+        assert cells.count() == 1 and not (tmp_path / "999999999").exists()
+        assert cells.peak == 2
+    assert not list(tmp_path.iterdir())
+
+
+def test_phase_clock_counts_nested_phases_once():
+    ticks = iter([0.0, 1.0, 3.0, 7.0, 8.0, 10.0])  # start, update in, replay in/out, out, end
+    clock = PhaseClock(now=lambda: next(ticks))
+    with clock.phase("update_s"):
+        with clock.phase("replay_s"):
+            pass
+    assert clock.summary() == {**dict.fromkeys(PHASES, 0.0), "update_s": 3.0, "replay_s": 4.0,
+                               "other_s": 3.0}
 
 
 def test_a_runner_is_checked_and_part_of_what_a_finished_cell_is(tmp_path):

@@ -19,9 +19,10 @@ def write_run(root, task, agent, seed, successes, noise=0.0, robot="metaworld", 
         if i % round_size == 0:
             steps += 100
             rows.append(episode_log.EpisodeRow("a0/actor", len(rows), "train", 0, 0, steps,
-                                               -100.0, False, 100, 0, 0.0))
-        rows.append(episode_log.EpisodeRow("a0/actor", len(rows), "eval", 0, 0, steps,
-                                           -50.0 if success else -150.0, success, 150, 0, 0.0))
+                                               steps, 0, -100.0, False, 100, 0, 0.0))
+        rows.append(episode_log.EpisodeRow("a0/actor", len(rows), "eval", 0, 0, steps, steps,
+                                           0, -50.0 if success else -150.0, success, 150, 0,
+                                           0.0))
     episode_log.write_csv(rows, run_dir / "results.csv")
     rate, count = episode_log.last_n_success(rows, last_n)
     protocol = {"robot": robot, "task": task, "agent": agent, "seed": seed,

@@ -23,6 +23,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
 
@@ -38,6 +39,7 @@ from myoe_agent.core.presets import DEFAULT_RECIPE
 from myoe_agent.tools import launch
 from myoe_lab import episode_log
 from myoe_lab.expert_demos import prepare_demos
+from myoe_lab.run_facts import RunningCells, config_precision, machine_facts
 from myoe_robot_interface import qos
 from myoe_robot_interface.ros_domain import claim_domain_id
 
@@ -108,21 +110,29 @@ class Progress:
         self.rows: list[episode_log.EpisodeRow] = []
         self.start = time.monotonic()
         self.train_steps = 0
+        self.eval_steps = 0
         self._evals_in_round = 0
+        self.on_round: Callable[[], object] | None = None  # after each eval round's line
 
     @property
     def elapsed(self) -> float:
         return time.monotonic() - self.start
 
     def on_result(self, msg: EpisodeResult) -> None:
-        self.rows.append(episode_log.EpisodeRow.from_msg(msg, self.elapsed))
         if msg.mode == "train":
             self.train_steps += msg.length
+        else:
+            self.eval_steps += msg.length
+        self.rows.append(episode_log.EpisodeRow.from_msg(msg, self.elapsed, self.train_steps,
+                                                         self.eval_steps))
+        if msg.mode == "train":
             return
         self._evals_in_round += 1
         if self._evals_in_round == self.p.eval_episodes:
             self._evals_in_round = 0
             self.print_round(msg)
+            if self.on_round is not None:
+                self.on_round()
 
     def print_round(self, msg: EpisodeResult) -> None:
         rounds = episode_log.eval_rounds(self.rows, self.p.eval_episodes)
@@ -159,6 +169,8 @@ def run(p: Protocol) -> tuple[Path, dict]:
                              cameras=p.cameras)
     graph = launch.Graph(graph_config(p, run_dir, demo_dir), log_dir=run_dir / "logs")
     progress = Progress(p)
+    cells = RunningCells().__enter__()  # left once the graph has stopped
+    progress.on_round = cells.sample
     context = Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("evaluate", context=context)
@@ -175,6 +187,7 @@ def run(p: Protocol) -> tuple[Path, dict]:
             signal.signal(signum, handler)
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+        cells.__exit__(None, None, None)
         raise SystemExit(f"evaluate: {err}") from None  # a message and exit code 1 (main_job too)
     dead, interrupted = None, False
     try:
@@ -195,7 +208,11 @@ def run(p: Protocol) -> tuple[Path, dict]:
         signal.signal(signum, handler)
     node.destroy_node()
     rclpy.try_shutdown(context=context)
-    summary = write_results(p, run_dir, progress, dead, codes, interrupted, node_stats)
+    cells.__exit__(None, None, None)
+    # the nodes' torch threads: the agent parameter torch_threads, 1 unless the grid says
+    facts = machine_facts(config_precision(p.preset, p.agent, p.recipe, p.config_overrides,
+                                           p.device), 1, cells.peak)
+    summary = write_results(p, run_dir, progress, dead, codes, interrupted, node_stats, facts)
     return run_dir, summary
 
 
@@ -267,10 +284,14 @@ def write_results(p: Protocol, run_dir: Path, progress: Progress, dead, codes,
     """results.csv and run.json; `extra` adds to (or replaces) run.json's figures."""
     episode_log.write_csv(progress.rows, run_dir / "results.csv")
     last, count = episode_log.last_n_success(progress.rows, p.last_n)
+    first, first_count = episode_log.first_n_success(progress.rows, p.last_n)
     summary = {
         "protocol": dataclasses.asdict(p), "versions": versions(), "git": git_commit(),
         "success_last_n": last, "last_n_episodes": count,
-        "train_env_steps": progress.train_steps,
+        # the start (the first N eval episodes, right after pretraining): last minus first is
+        # what the run learned online
+        "success_first_n": first, "first_n_episodes": first_count,
+        "train_env_steps": progress.train_steps, "eval_env_steps": progress.eval_steps,
         "train_episodes": sum(r.mode == "train" for r in progress.rows),
         "eval_episodes": sum(r.mode == "eval" for r in progress.rows),
         "wall_s": round(progress.elapsed, 1), "exit_codes": codes,

@@ -53,6 +53,7 @@ def run(p) -> tuple[Path, dict]:
     from myoe_agent.core.metrics_log import MetricsLog
     from myoe_agent.nodes.agent_setup import make_agent
     from myoe_lab.evaluate import Progress, _interrupt_on_signals, write_results
+    from myoe_lab.run_facts import PhaseClock, RunningCells, TimedEnv, machine_facts
     from myoe_sim_bridge.envs.registry import make_env
 
     run_dir = Path(p.run_dir or f"runs/{p.task}-{p.agent}-seed{p.seed}-in-process-"
@@ -74,39 +75,55 @@ def run(p) -> tuple[Path, dict]:
     progress = Progress(p)
     counts = {"train_episodes": 0, "eval_episodes": 0, "env_steps": 0}
     interrupted = False
-    with tempfile.TemporaryDirectory(prefix="myoe-replay-") as directory:
+    clock = PhaseClock()  # where the time goes: run.json's phases
+    train_env = TimedEnv(env, clock)
+    with tempfile.TemporaryDirectory(prefix="myoe-replay-") as directory, \
+            RunningCells() as cells:
         replay = tl.in_process_replay(env.spec, directory, p.seed, (str(demo_dir),))
         learner = tl.in_process_learner(agent, replay)
+        learner.batches.sample = clock.timed("replay_s", learner.batches.sample)
+        progress.on_round = cells.sample
         metrics = MetricsLog(run_dir, name="learner_metrics", tensorboard=False)
         episode_id = 0
 
         def one(mode: str, seed: int | None) -> None:
             """One episode in `mode`: counted, reported, and (train) stored and paid for."""
             nonlocal episode_id
-            episode = tl.collect_episode(env, tl.agent_policy(agent, mode), seed)
+            if mode == "train":  # the simulator and the policy timed apart
+                policy = clock.timed("policy_s", tl.agent_policy(agent, mode))
+                episode = tl.collect_episode(train_env, policy, seed)
+            else:
+                with clock.phase("eval_s"):
+                    episode = tl.collect_episode(env, tl.agent_policy(agent, mode), seed)
             steps = len(episode["reward"]) - 1
             counts[f"{mode}_episodes"] += 1
             counts["env_steps"] += steps
             if mode == "train":
                 learner.owe(steps)
-                tl.insert_episode(replay, episode, "train", episode_id)
+                with clock.phase("replay_s"):
+                    tl.insert_episode(replay, episode, "train", episode_id)
             progress.on_result(episode_msg(episode, mode, episode_id, counts, agent.step))
             episode_id += 1
+
+        def train_owed() -> None:
+            with clock.phase("update_s"):
+                learner.train_owed()
 
         previous = _interrupt_on_signals()  # SIGTERM too: the results are still written
         try:
             if learner.pretraining_left():
-                learner.pretrain_phase()
+                with clock.phase("pretrain_s"):
+                    learner.pretrain_phase()
             first_seed: int | None = p.seed  # the actor's first reset, then the env's own stream
             while not progress.budget_spent():
-                learner.train_owed()
+                train_owed()
                 one("train", first_seed)
                 first_seed = None
                 if counts["train_episodes"] % METRICS_EVERY == 0 and learner.last_metrics:
                     metrics.write(agent.step, {**learner.last_metrics,
                                                "train_env_steps": progress.train_steps})
                 if counts["train_episodes"] % p.eval_interval == 0:
-                    learner.train_owed()  # the eval round sees the updates its episodes paid for
+                    train_owed()  # the eval round sees the updates its episodes paid for
                     for _ in range(p.eval_episodes):
                         one("eval", None)
         except KeyboardInterrupt:
@@ -122,5 +139,12 @@ def run(p) -> tuple[Path, dict]:
         "runner": ACTOR, "updates": int(agent.step),
         "pretrain_updates": int(learner.counters["pretrain_updates"]),
         "updates_per_env_step": round(online / max(progress.train_steps, 1), 5),
-        "configured_updates_per_env_step": round(1.0 / learner.env_steps_per_update, 5)})
+        "configured_updates_per_env_step": round(1.0 / learner.env_steps_per_update, 5),
+        "phases": clock.summary(),
+        **machine_facts(agent.autocast, torch_threads(), cells.peak)})
     return run_dir, summary
+
+
+def torch_threads() -> int:
+    import torch
+    return torch.get_num_threads()
