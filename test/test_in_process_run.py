@@ -62,6 +62,21 @@ def test_a_cell_keeps_the_schedule_the_ratio_and_writes_the_graphs_files(tmp_pat
     assert [int(r["eval_env_steps"]) for r in rows[:5]] == [0, 0, 0, 50, 100]
 
 
+def test_keep_model_leaves_the_final_checkpoint_and_the_replay(tmp_path):
+    from myoe_agent.core.agent import Agent
+    from myoe_sim_bridge.envs.registry import make_env
+    p = protocol(tmp_path, env_steps=100, keep_model=True)
+    assert evaluate.main(sweep.evaluate_argv(p)[3:]) == 0
+    cell = tmp_path / "cell"
+    run = json.loads((cell / "run.json").read_text())
+    spec = make_env("pointmass", "reach", max_episode_steps=50).spec
+    agent = Agent.load_checkpoint(cell / "agent.safetensors", spec)
+    assert agent.step == run["updates"]
+    assert len(list((cell / "replay").rglob("*.safetensors"))) >= 2  # the train episodes
+    with pytest.raises(ValueError, match="keep_model is for the in_process runner"):
+        protocol(tmp_path, keep_model=True, runner="graph")
+
+
 def test_running_cells_count_live_processes_only(tmp_path):
     with RunningCells(tmp_path) as cells:
         assert cells.count() == 1 and cells.peak == 1

@@ -70,6 +70,9 @@ class Protocol:
     config_overrides: str = "{}"  # JSON, given to actor and learner alike
     num_envs: int = 1            # environments the sim bridge steps at once (batched actor)
     runner: str = "graph"        # graph (the ROS nodes) or in_process (their parts, one process)
+    # in_process: keep the final learner checkpoint (agent.safetensors) and the replay
+    # (replay/) in the run directory, for the regret probe (myoe_lab.regret_probe)
+    keep_model: bool = False
 
     def __post_init__(self) -> None:
         if self.env_steps <= 0 and self.minutes <= 0:
@@ -82,6 +85,9 @@ class Protocol:
             raise ValueError(f"runner must be one of {', '.join(RUNNERS)}, got {self.runner!r}")
         if self.runner == "in_process" and self.num_envs != 1:
             raise ValueError("the in_process runner steps one environment (num_envs 1)")
+        if self.keep_model and self.runner != "in_process":
+            raise ValueError("keep_model is for the in_process runner (a graph run keeps its "
+                             "learner checkpoints and replay in its run directory anyway)")
 
 
 def graph_config(p: Protocol, run_dir: Path, demo_dir: Path) -> dict:
@@ -337,8 +343,19 @@ def add_arguments(parser: argparse.ArgumentParser, defaults: Protocol) -> None:
         value = getattr(defaults, f.name)
         if isinstance(value, tuple):
             parser.add_argument(flag, nargs="*", default=list(value))
+        elif isinstance(value, bool):
+            parser.add_argument(flag, type=parse_bool, default=value, metavar="{true,false}")
         else:
             parser.add_argument(flag, type=type(value), default=value)
+
+
+def parse_bool(text: str) -> bool:
+    lowered = text.strip().lower()
+    if lowered in ("true", "1", "yes"):
+        return True
+    if lowered in ("false", "0", "no"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
 
 
 def protocol_from_args(args: argparse.Namespace) -> Protocol:

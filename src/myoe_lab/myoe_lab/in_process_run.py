@@ -20,11 +20,14 @@ ran which way).
 
 from __future__ import annotations
 
+import contextlib
 import os
+import shutil
 import signal
 import tempfile
 import time
 import types
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +35,7 @@ import numpy as np
 from myoe_lab.expert_demos import prepare_demos
 
 ACTOR = "in_process"
+MODEL_FILE = "agent.safetensors"  # the final learner checkpoint, with keep_model
 METRICS_EVERY = 10  # training episodes between rows of learner_metrics.csv
 
 
@@ -77,8 +81,7 @@ def run(p) -> tuple[Path, dict]:
     interrupted = False
     clock = PhaseClock()  # where the time goes: run.json's phases
     train_env = TimedEnv(env, clock)
-    with tempfile.TemporaryDirectory(prefix="myoe-replay-") as directory, \
-            RunningCells() as cells:
+    with replay_directory(run_dir, p.keep_model) as directory, RunningCells() as cells:
         replay = tl.in_process_replay(env.spec, directory, p.seed, (str(demo_dir),))
         learner = tl.in_process_learner(agent, replay)
         learner.batches.sample = clock.timed("replay_s", learner.batches.sample)
@@ -134,6 +137,8 @@ def run(p) -> tuple[Path, dict]:
                 signal.signal(signum, handler)
             metrics.close()
             env.close()
+            if p.keep_model:  # with replay/, what the regret probe reads
+                agent.save_checkpoint(run_dir / MODEL_FILE)
     online = agent.step - learner.counters["pretrain_updates"]
     summary = write_results(p, run_dir, progress, None, {}, interrupted, extra={
         "runner": ACTOR, "updates": int(agent.step),
@@ -143,6 +148,20 @@ def run(p) -> tuple[Path, dict]:
         "phases": clock.summary(),
         **machine_facts(agent.autocast, torch_threads(), cells.peak)})
     return run_dir, summary
+
+
+@contextlib.contextmanager
+def replay_directory(run_dir: Path, keep: bool) -> Iterator[str]:
+    """The replay's directory: run_dir/replay, emptied first, when the run keeps its model;
+    else a temporary one."""
+    if not keep:
+        with tempfile.TemporaryDirectory(prefix="myoe-replay-") as directory:
+            yield directory
+        return
+    directory = run_dir / "replay"
+    shutil.rmtree(directory, ignore_errors=True)
+    directory.mkdir(parents=True)
+    yield str(directory)
 
 
 def torch_threads() -> int:
