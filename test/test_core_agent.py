@@ -231,7 +231,7 @@ def test_padded_rows_of_short_episodes_do_not_enter_the_losses(agent_name, overr
     valid[2, 3:] = False
 
     def losses(columns):
-        tensors = agent._batch_tensors(columns)
+        tensors = agent.batch_tensors(columns)
         out, _ = agent.model.losses(tensors, torch.Generator().manual_seed(0))
         return {k: float(v.detach()) for k, v in out.items()}
 

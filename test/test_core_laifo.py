@@ -48,7 +48,7 @@ def test_losses_have_shapes_and_gradients():
     assert isinstance(agent.model, LAIfOModel) and agent.model.disc_mode == "vector"
     action, state = agent.act(observation(), None, "train")
     assert action.shape == (2, 2) and state["deter"].shape == (2, 0)
-    batch = agent._batch_tensors(random_batch(SPEC, 4, 16, expert_fraction=0.5))
+    batch = agent.batch_tensors(random_batch(SPEC, 4, 16, expert_fraction=0.5))
     losses, metrics = agent.model.losses(batch, agent._train_gen)
     assert set(losses) == set(agent.model.loss_scales()) == {"policy", "value", "disc"}
     assert all(v.shape == () and torch.isfinite(v) for v in losses.values())
@@ -67,8 +67,8 @@ def test_no_expert_action_reaches_any_loss():
     rows = other["is_expert"]
     other["action"][rows] = np.random.default_rng(5).uniform(-1, 1, other["action"][rows].shape)
     assert rows.any() and not np.array_equal(other["action"], batch["action"])
-    a, _ = agent.model.losses(agent._batch_tensors(batch), torch.Generator().manual_seed(0))
-    b, _ = agent.model.losses(agent._batch_tensors(other), torch.Generator().manual_seed(0))
+    a, _ = agent.model.losses(agent.batch_tensors(batch), torch.Generator().manual_seed(0))
+    b, _ = agent.model.losses(agent.batch_tensors(other), torch.Generator().manual_seed(0))
     for key in a:
         assert torch.equal(a[key], b[key]), key
 
@@ -81,7 +81,7 @@ def test_the_discriminator_separates_expert_from_agent_transitions_and_rewards_t
     agent = make_agent(**{"optim.lr": 3e-3, "ail.grad_penalty": penalty})
     for i in range(60):
         agent.train(toy_batch(i))
-    held_out = agent._batch_tensors(toy_batch(1000))
+    held_out = agent.batch_tensors(toy_batch(1000))
     with torch.no_grad():
         x = agent.model.disc_features(held_out, None)
         logits = agent.model.discriminator(torch.cat([x[:, :-1], x[:, 1:]], -1))
@@ -122,7 +122,7 @@ def test_task_reward_is_added_to_the_imitation_reward():
     rewards = {}
     for task in (0.0, 2.0):
         agent = make_agent(**{"ail.task_reward": task})
-        tensors = agent._batch_tensors(batch)
+        tensors = agent.batch_tensors(batch)
         rewards[task], _, _ = agent.model.transition_rewards(
             tensors, torch.zeros(2, 8, 0), torch.ones(2, 7, dtype=torch.bool),
             torch.Generator().manual_seed(0))

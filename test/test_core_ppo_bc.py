@@ -36,7 +36,7 @@ def test_losses_have_shapes_and_gradients():
     assert isinstance(agent.model, PPOBCModel)
     action, state = agent.act(observation(), None, "train")
     assert action.shape == (2, 3) and state["deter"].shape == (2, 0)
-    batch = agent._batch_tensors(random_batch(SPEC, 4, 16))
+    batch = agent.batch_tensors(random_batch(SPEC, 4, 16))
     losses, metrics = agent.model.losses(batch, agent._train_gen)
     assert set(losses) == set(agent.model.loss_scales()) == {"policy", "value", "bc"}
     assert all(v.shape == () and torch.isfinite(v) for v in losses.values())
@@ -166,8 +166,8 @@ def test_padded_rows_change_nothing():
     padded["valid"] = np.arange(12)[None].repeat(2, 0) < 8
     short = {k: v[:, :8] for k, v in batch.items()}
     agent = make_agent()
-    a, _ = agent.model.losses(agent._batch_tensors(padded), None)
-    b, _ = agent.model.losses(agent._batch_tensors(short), None)
+    a, _ = agent.model.losses(agent.batch_tensors(padded), None)
+    b, _ = agent.model.losses(agent.batch_tensors(short), None)
     for key in a:
         torch.testing.assert_close(a[key], b[key], msg=key)
 

@@ -19,7 +19,7 @@ def world_model_losses(rho_value, **overrides):
     agent = Agent(load_config("tiny", overrides=overrides), spec, seed=0)
     batch = random_batch(spec, 3, 8)
     batch["rho"][:] = rho_value
-    tensors = agent._batch_tensors(batch)
+    tensors = agent.batch_tensors(batch)
     wm = agent.model.wm
     losses, _, _ = wm.loss(tensors, wm.ssm.initial(3, "cpu"), torch.Generator().manual_seed(0))
     return wm, losses

@@ -99,7 +99,7 @@ def test_obs_policy_pretraining_fits_the_demo_actions():
     env = PointMassEnv(seed=3)
     agent = Agent(load_config("tiny", "myoe", {"heads.policy_input": "obs"}), env.spec, seed=0)
     demos = demo_table(env)
-    probe = agent._batch_tensors(demos.sample(agent.batch_size, agent.sequence_length))
+    probe = agent.batch_tensors(demos.sample(agent.batch_size, agent.sequence_length))
 
     def expert_loss() -> float:
         with torch.no_grad():
@@ -132,7 +132,7 @@ def test_expert_term_averages_over_its_mask_or_the_whole_batch():
         agent = Agent(load_config("tiny", "myoe", {"behaviour.expert_norm": norm,
                                                    "behaviour.expert_sample": False}),
                       SPEC, seed=0)
-        tensors = agent._batch_tensors(batch)
+        tensors = agent.batch_tensors(batch)
         generator = torch.Generator().manual_seed(0)
         out, metrics = agent.model.losses(tensors, generator)
         losses[norm] = float(out["expert"].detach())
@@ -148,7 +148,7 @@ def test_expert_term_as_the_demo_actions_negative_log_likelihood():
         agent = Agent(load_config("tiny", "myoe", {"behaviour.expert_loss": kind,
                                                    "behaviour.expert_norm": "mask"}), SPEC,
                       seed=0)
-        tensors = agent._batch_tensors(batch)
+        tensors = agent.batch_tensors(batch)
         losses, _ = agent.model.losses(tensors, torch.Generator().manual_seed(0))
         out[kind] = float(losses["expert"].detach())
     model = agent.model  # the "nll" one: recompute -log pi(a* | s) over the masked rows
@@ -178,7 +178,7 @@ def test_mse_std_fits_the_policy_std_that_mse_leaves_at_its_start():
     for kind in ("mse", "mse_std"):
         agent = Agent(load_config("tiny", "myoe", {"behaviour.expert_loss": kind}), env.spec,
                       seed=0)
-        probe = agent._batch_tensors(demos.sample(agent.batch_size, agent.sequence_length))
+        probe = agent.batch_tensors(demos.sample(agent.batch_size, agent.sequence_length))
         before = policy_std(agent, probe)
         for _ in range(40):
             agent.pretrain(demos.sample(agent.batch_size, agent.sequence_length))
@@ -278,7 +278,7 @@ def test_positive_mask_also_clones_the_agents_own_successful_steps():
         agent = Agent(load_config("tiny", "myoe", {"behaviour.expert_mask": mask,
                                                    "behaviour.expert_norm": "batch"}),
                       SPEC, seed=0)
-        tensors = agent._batch_tensors(batch)
+        tensors = agent.batch_tensors(batch)
         out, metrics = agent.model.losses(tensors, torch.Generator().manual_seed(0))
         fractions[mask], losses[mask] = float(metrics["expert_fraction"]), float(out["expert"])
     rows = ~batch["is_last"]
@@ -337,7 +337,7 @@ def test_expert_clip_changes_the_own_rows_and_leaves_the_demo_rows_as_they_were(
                                                    "behaviour.expert_mask": "positive"},
                                   recipe="bootstrap"), SPEC, seed=0)
         for name, rows in (("own", batch), ("demos", demos_only)):
-            losses, _ = agent.model.losses(agent._batch_tensors(rows),
+            losses, _ = agent.model.losses(agent.batch_tensors(rows),
                                            torch.Generator().manual_seed(0))
             out[name, clip] = float(losses["expert"].detach())
     assert out["demos", True] == pytest.approx(out["demos", False], rel=1e-6)
@@ -366,7 +366,7 @@ def test_expert_drawn_fits_the_own_rows_to_the_actions_as_drawn(drawn):
     out = {}
     for name, action in (("beyond", beyond), ("at_bound", at_bound)):
         rows = dict(batch, action=action.astype(np.float32), rho=np.ones_like(batch["rho"]))
-        tensors = agent._batch_tensors(rows)
+        tensors = agent.batch_tensors(rows)
         assert float(tensors["action"].max()) == 1.0  # every model sees the clipped action
         losses, _ = agent.model.losses(tensors, torch.Generator().manual_seed(0))
         out[name] = float(losses["expert"].detach())

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from myoe_lab import evaluate, sweep
+from myoe_lab import evaluate, regret_probe, sweep
 from myoe_lab.in_process_run import ACTOR
 from myoe_lab.run_facts import PHASES, PhaseClock, RunningCells
 
@@ -73,6 +73,15 @@ def test_keep_model_leaves_the_final_checkpoint_and_the_replay(tmp_path):
     agent = Agent.load_checkpoint(cell / "agent.safetensors", spec)
     assert agent.step == run["updates"]
     assert len(list((cell / "replay").rglob("*.safetensors"))) >= 2  # the train episodes
+    # what the regret probe reads: it imagines from the replay with the kept model
+    assert regret_probe.main([str(cell), "--batches", "2", "--summary",
+                              str(tmp_path / "probe.csv")]) == 0
+    probe = json.loads((cell / "regret_probe.json").read_text())
+    assert probe["updates"] == run["updates"] and probe["batches"] == 2
+    assert probe["reroll_error"] < 1e-4 and probe["regret_form"] == "reward"
+    assert probe["figures"]["regret_reward"]["std"] > 0
+    assert (tmp_path / "probe.csv").read_text().count("\n") == 2  # header and the cell
+    assert regret_probe.main([str(tmp_path)]) == 1  # no model kept there: said, not raised
     with pytest.raises(ValueError, match="keep_model is for the in_process runner"):
         protocol(tmp_path, keep_model=True, runner="graph")
 

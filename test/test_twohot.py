@@ -197,7 +197,7 @@ def repval_model(agent_name="myoe", **overrides):
 
 
 def repval_grads(agent: Agent) -> dict[str, bool]:
-    tensors = agent._batch_tensors(random_batch(SPEC, 4, 16))
+    tensors = agent.batch_tensors(random_batch(SPEC, 4, 16))
     losses, metrics = agent.model.losses(tensors, torch.Generator().manual_seed(0))
     assert torch.isfinite(metrics["repval/return"])
     agent.model.zero_grad(set_to_none=True)
@@ -229,7 +229,7 @@ def test_repval_bootstraps_from_the_imagination_returns():
     agent = Agent(load_config("tiny", "myoe", {**REPVAL, "behaviour.lam": 0.0}), SPEC)
     batch = random_batch(SPEC, 4, 16)
     batch["reward"][:] = 0.0
-    tensors = agent._batch_tensors(batch)
+    tensors = agent.batch_tensors(batch)
     feat = torch.zeros(4, 16, agent.model.wm.ssm.rep_size)
     start = torch.full((64,), -5.0)
     _, metrics = agent.model.ac.replay_value_loss(feat, tensors, start, torch.arange(64))

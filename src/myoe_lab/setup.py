@@ -25,6 +25,7 @@ setup(
             'evaluate = myoe_lab.evaluate:main',
             'sweep = myoe_lab.sweep:main',
             'report = myoe_lab.report:main',
+            'regret_probe = myoe_lab.regret_probe:main',
             'bc_floor = myoe_lab.bc_floor:main',
             'ablation = myoe_lab.ablation:main',
             'bench = myoe_lab.bench:main',

@@ -196,7 +196,7 @@ class Agent:
         return metrics
 
     def _update(self, batch: Mapping[str, np.ndarray], pretrain: bool = False) -> dict[str, float]:
-        tensors = self._batch_tensors(batch)
+        tensors = self.batch_tensors(batch)
         if not self.model.training:
             self.model.train()
         with self._autocast(True):
@@ -260,7 +260,7 @@ class Agent:
             torch._foreach_mul_(grads, torch.clamp(o.clip_value / (total + 1e-6), max=1.0))
         return total
 
-    def _batch_tensors(self, batch: Mapping[str, np.ndarray]) -> dict[str, Tensor]:
+    def batch_tensors(self, batch: Mapping[str, np.ndarray]) -> dict[str, Tensor]:
         missing = [k for k in self.batch_keys() if k not in batch]
         if missing:
             hint = " (label episodes first: core.labels)" if set(missing) & set(LABEL_KEYS) \

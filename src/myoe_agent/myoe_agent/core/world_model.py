@@ -101,15 +101,23 @@ class WorldModel(nn.Module):
     def continue_prob(self, feat: Tensor) -> Tensor:
         return torch.sigmoid(self.cont(feat).squeeze(-1).float())
 
-    def loss(self, batch: dict[str, Tensor], state: State,
-             generator: torch.Generator | None) -> tuple[dict, dict, dict]:
-        """Per-step losses {name: [B, T]}, metrics, and the posterior sequence."""
-        obs = {k: batch[k] for k in self.obs_keys}
-        embed, query = self.embed(obs)
+    def posterior(self, batch: dict[str, Tensor], state: State,
+                  generator: torch.Generator | None) -> dict[str, Tensor]:
+        """The filtered posterior sequence of a replayed batch (eq. 2, 3), with its goal
+        queries under "query"."""
+        embed, query = self.embed({k: batch[k] for k in self.obs_keys})
         action = batch["action"]
         prev_action = torch.cat([torch.zeros_like(action[:, :1]), action[:, :-1]], 1)
         seq = self.ssm.observe(embed, prev_action, query, batch["is_first"], state, generator)
         seq["query"] = query
+        return seq
+
+    def loss(self, batch: dict[str, Tensor], state: State,
+             generator: torch.Generator | None) -> tuple[dict, dict, dict]:
+        """Per-step losses {name: [B, T]}, metrics, and the posterior sequence."""
+        obs = {k: batch[k] for k in self.obs_keys}
+        seq = self.posterior(batch, state, generator)
+        action = batch["action"]
         feat = self.ssm.rep_features(seq)
         losses: dict[str, Tensor] = {}
         b, t = action.shape[:2]
