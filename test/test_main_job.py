@@ -42,3 +42,13 @@ def test_the_bc_floor_comes_from_the_bc_floor_table(tmp_path):
     assert main_job.bc_floor("button-press-v3", 0.0, str(table)).startswith("1.00")
     assert "not measured" in main_job.bc_floor("no-such-task-v3", 0.0, str(table))
     assert "not found" in main_job.bc_floor("handle-pull-v3", 0.0, str(tmp_path / "x.csv"))
+
+
+def test_the_summary_line_puts_the_pretrained_start_beside_the_end():
+    summary = {"wall_s": 1205.0, "train_env_steps": 97950, "train_episodes": 653,
+               "first_n_episodes": 20, "success_first_n": 0.65, "last_n_episodes": 20,
+               "success_last_n": 0.95, "updates_per_env_step": 0.0314,
+               "configured_updates_per_env_step": 0.0312}
+    line = main_job.summary_line(parse(), summary)
+    assert "first 20 (the pretrained start): 0.65, over the last 20: 0.95" in line
+    assert "handle-pull-v3" in line and "97950 train env steps" in line

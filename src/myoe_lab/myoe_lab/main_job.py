@@ -16,7 +16,9 @@ expert episodes, starts the learning graph (sim bridge, actor, replay server, le
 separate processes, runs an evaluation round of deterministic episodes after every few training
 episodes and prints the success rate as it goes. At the end every node is stopped (each saves
 its state), results.csv, run.json and learning_curve.png land in the run directory, and one
-summary line is printed. The headline is the success rate over the last 20 eval episodes.
+summary line is printed. The headline is the success rate over the last 20 eval episodes,
+printed beside that of the first 20 (the policy right after pretraining on the demos): their
+difference, not the distance to the BC floor, is what the agent learned online.
 """
 
 from __future__ import annotations
@@ -58,6 +60,19 @@ def bc_floor(task: str, noise: float, path: str = BC_FLOOR_CSV) -> str:
     return bc_floor_cells(path).get(task_label(task, noise), "not measured for this task")
 
 
+def summary_line(protocol: evaluate.Protocol, summary: dict) -> str:
+    """The job's last line: budget, steps, the success of the first and the last eval
+    episodes, the BC floor and the update ratio."""
+    return (f"[main] SUMMARY {protocol.task} | {protocol.agent}/{protocol.preset} | "
+            f"{format_duration(summary['wall_s'])} | {summary['train_env_steps']} train env "
+            f"steps, {summary['train_episodes']} train episodes | eval success over the first "
+            f"{summary['first_n_episodes']} (the pretrained start): "
+            f"{summary['success_first_n']:.2f}, over the last {summary['last_n_episodes']}: "
+            f"{summary['success_last_n']:.2f} (target 0.80; BC floor "
+            f"{bc_floor(protocol.task, protocol.demo_noise)}) | "
+            f"{evaluate.format_ratio(summary)}")
+
+
 def main(argv: list[str] | None = None) -> int:
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -72,12 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         rows, protocol.eval_episodes, run_dir / "learning_curve.png",
         f"{protocol.agent} on {protocol.task} ({protocol.preset})")
     print(f"[main] wrote {run_dir / 'results.csv'}, run.json and {png}", flush=True)
-    print(f"[main] SUMMARY {protocol.task} | {protocol.agent}/{protocol.preset} | "
-          f"{format_duration(summary['wall_s'])} | {summary['train_env_steps']} train env steps, "
-          f"{summary['train_episodes']} train episodes | eval success over the last "
-          f"{summary['last_n_episodes']}: {summary['success_last_n']:.2f} (target 0.80; BC "
-          f"floor {bc_floor(protocol.task, protocol.demo_noise)}) | "
-          f"{evaluate.format_ratio(summary)}", flush=True)
+    print(summary_line(protocol, summary), flush=True)
     return 1 if summary["failed_node"] and not summary["interrupted"] else 0
 
 
