@@ -154,3 +154,23 @@ def test_main_with_columns_only_and_a_tally(sweep, tmp_path):
     text = (out / "tables.md").read_text()
     assert "| task | BC floor | a | m |" in text
     assert "- `a`: 0.2 or more above the floor on 1 of 1 rows (drawer-close-v3)" in text
+
+
+def test_the_phases_of_in_process_runs_are_tabled_with_the_machine_facts(sweep, tmp_path):
+    run = sweep / "drawer-close-v3" / "myoe" / "seed0" / "run.json"
+    data = json.loads(run.read_text())
+    data.update(wall_s=600.0, phases={"pretrain_s": 60.0, "update_s": 300.0, "env_s": 120.0,
+                                      "policy_s": 60.0, "eval_s": 30.0, "replay_s": 12.0,
+                                      "other_s": 18.0},
+                cpu="Some CPU", precision="fp32", threads=1, concurrent_cells=2)
+    run.write_text(json.dumps(data))
+    out = tmp_path / "out"
+    assert report.main([str(sweep), "--out", str(out)]) == 0
+    text = (out / "tables.md").read_text()
+    assert "## Where the time went" in text
+    row = next(line for line in text.splitlines() if line.startswith("| drawer-close-v3 myoe "
+                                                                      "seed 0"))
+    assert "| 10.0 | 1.0 (10%) | 5.0 (50%) | 2.0 (20%) |" in row
+    assert row.endswith("| Some CPU | fp32 | 1 | 2 |")
+    assert text.count("seed 1 |") == 0  # runs without phases (the graph's) are not listed
+    assert report.phase_table([report.read_run(sweep / "Lift" / "myoe" / "seed0")]) == ""

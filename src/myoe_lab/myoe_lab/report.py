@@ -57,6 +57,9 @@ class RunSummary:
     eval_episodes: int
     train_env_steps: int
     complete: bool
+    wall_s: float = float("nan")
+    phases: dict[str, float] | None = None  # in-process runs: run.json's phases
+    facts: dict[str, object] = dataclasses.field(default_factory=dict)
 
     @property
     def label(self) -> str:
@@ -77,7 +80,34 @@ def read_run(run_dir: Path) -> RunSummary:
                       last_n_episodes=int(data["last_n_episodes"]), last_n=int(p["last_n"]),
                       eval_episodes=int(p["eval_episodes"]),
                       train_env_steps=int(data["train_env_steps"]),
-                      complete=not data.get("interrupted") and not data.get("failed_node"))
+                      complete=not data.get("interrupted") and not data.get("failed_node"),
+                      wall_s=float(data.get("wall_s", float("nan"))), phases=data.get("phases"),
+                      facts={k: data[k] for k in FACTS if k in data})
+
+
+FACTS = ("cpu", "precision", "threads", "concurrent_cells")
+
+
+def phase_table(runs: list[RunSummary]) -> str:
+    """Where each run's wall time went (run.json's phases, in-process runs only): minutes per
+    phase and its share of the wall time, with the machine facts; "" when no run has them."""
+    from myoe_lab.run_facts import PHASES
+    timed = [r for r in runs if r.phases]
+    if not timed:
+        return ""
+    names = [p.removesuffix("_s") for p in PHASES]
+    lines = ["## Where the time went\n",
+             "Minutes per phase of each in-process run (share of its wall time in brackets); "
+             "cpu, precision, torch threads and the most runs sharing the machine at once.\n",
+             "| run | wall min | " + " | ".join(names) + " | cpu | precision | threads | cells |",
+             "|" + "---|" * (len(names) + 6)]
+    for r in timed:
+        cells = [f"{r.phases.get(p, 0.0) / 60:.1f} ({r.phases.get(p, 0.0) / r.wall_s:.0%})"
+                 if r.wall_s > 0 else f"{r.phases.get(p, 0.0) / 60:.1f}" for p in PHASES]
+        facts = [str(r.facts.get(k, "-")) for k in FACTS]
+        lines.append(f"| {r.label} {r.agent} seed {r.seed} | {r.wall_s / 60:.1f} | "
+                     + " | ".join(cells + facts) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def find_runs(paths: Iterable[str | Path]) -> list[RunSummary]:
@@ -337,6 +367,8 @@ def main(argv: list[str] | None = None) -> int:
         for spec in args.column:
             runs.extend(column_runs(spec))
         text = tables(runs, bc_floor_cells(args.bc_floor), order)
+        if timed := phase_table(runs):
+            text += "\n" + timed
         if args.tally:
             text += "\n" + tally(runs, bc_floor_stats(args.bc_floor), args.tally, order)
     except (ValueError, KeyError, json.JSONDecodeError) as err:
