@@ -26,6 +26,7 @@ setup(
             'sweep = myoe_lab.sweep:main',
             'report = myoe_lab.report:main',
             'regret_probe = myoe_lab.regret_probe:main',
+            'regret_table = myoe_lab.regret_table:main',
             'bc_floor = myoe_lab.bc_floor:main',
             'ablation = myoe_lab.ablation:main',
             'bench = myoe_lab.bench:main',
