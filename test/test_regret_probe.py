@@ -5,6 +5,7 @@ reading of s^p is seen where it reads s^p and nowhere else."""
 
 import pytest
 import torch
+from test_core_preference_regret import ProbeReward
 from torch import nn
 
 from myoe_agent.core.agent import Agent
@@ -73,3 +74,16 @@ def test_an_agent_without_a_preference_branch_has_no_regret_to_probe():
     with pytest.raises(ValueError, match="perturb must be positive"):
         agent = Agent(load_config("tiny", "myoe"), SPEC, seed=0)
         probe_batch(agent.model, agent.batch_tensors(random_batch(SPEC, 4, 16)), perturb=0.0)
+
+
+def test_the_advantage_figures_see_a_regret_and_its_absence():
+    figures = probed(**{"ssm.preference_core": "shared"})
+    assert figures["advantage_change"] > 1e-3 and figures["advantage_corr"] < 1.0
+    # noregret: the probe still shows what the regret would change (at scale 1)
+    assert probed("myoe_noregret")["advantage_change"] > 1e-3
+    # a reward head that reads h alone: with the shared core r^p = r^o exactly, no regret
+    agent = Agent(load_config("tiny", "myoe"), SPEC, seed=0)
+    agent.model.wm.reward = ProbeReward(0)
+    figures = probe_batch(agent.model, agent.batch_tensors(random_batch(SPEC, 4, 16)))
+    assert figures["advantage_change"] == 0.0
+    assert figures["advantage_corr"] == pytest.approx(1.0)

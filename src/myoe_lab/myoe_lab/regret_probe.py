@@ -12,7 +12,9 @@ sequence length from the replay's main table, imagines from each exactly as an u
   sensitivity to the actions (mean |change| when the imagined actions are perturbed by
   N(0, perturb^2), the same latent noise and starts; 0 where the quantity cannot depend on them)
 
-and whether the policy reads s^p (mean |change| of its mode when s^p is permuted). The figures go
+how much the regret changes the advantages the policy is trained on (correlation with and
+without the term, and the std of the change relative to theirs), and whether the policy reads
+s^p (mean |change| of its mode when s^p is permuted). The figures go
 to <cell>/regret_probe.json (or --json). Several cells: one table each, and with --summary CSV
 one row per cell.
 """
@@ -76,6 +78,8 @@ def probe_cell(cell: Path, batches: int = 8, seed: int = 0, perturb: float = 0.3
             "regret_scale": cfg.behaviour.regret_scale, "batches": batches, "perturb": perturb,
             "seed_probe": seed, "figures": figures,
             "reroll_error": max(f["reroll_error"] for f in per_batch),
+            "advantage_corr": _mean(per_batch, "advantage_corr"),
+            "advantage_change": _mean(per_batch, "advantage_change"),
             "policy_pref_sensitivity": _mean(per_batch, "policy_pref_sensitivity")}
 
 
@@ -98,6 +102,9 @@ def table(result: dict) -> str:
     for q, label in ROWS.items():
         f = result["figures"][q]
         lines.append(f"{label:>20} " + " ".join(f"{f[k]:9.4f}" for k in FIGURES))
+    lines.append(f"advantages with the regret against without: corr "
+                 f"{result['advantage_corr']:.3f}, std of the change / std "
+                 f"{result['advantage_change']:.3f}")
     lines.append(f"policy reads s^p: mean |d mode| {result['policy_pref_sensitivity']:.4f}; "
                  f"re-roll error {result['reroll_error']:.2g}; d/da: actions + N(0, "
                  f"{result['perturb']}^2), {result['batches']} batches")
@@ -108,6 +115,7 @@ def summary_row(result: dict) -> dict:
     row = {k: result[k] for k in ("cell", "agent", "task", "seed", "preference_core",
                                   "policy_input", "regret_form", "regret_norm", "regret_scale",
                                   "success_first_n", "success_last_n",
+                                  "advantage_corr", "advantage_change",
                                   "policy_pref_sensitivity")}
     for q in ROWS:
         for k in FIGURES:

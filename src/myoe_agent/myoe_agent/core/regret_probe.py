@@ -12,6 +12,11 @@ measures, per imagined step:
   starts with the same latent noise, once with the imagined actions (which must reproduce the
   trajectory: `reroll_error`) and once with the actions perturbed by N(0, perturb^2); the mean
   |change| of each quantity. With preference_core "separate" the change of r^p is exactly 0;
+- what the regret does to the policy's gradient: the advantages (eq. 10-11, the agent's own
+  critic and discounts) with R of eq. 9 (the regret in the config's form, at its scale, or at
+  1 for myoe_noregret) against R without the regret term: their correlation and the std of
+  their difference relative to the std of the advantages without it (0: the regret changes
+  nothing the policy is trained on);
 - whether the preference reaches the policy: the mean |change| of the policy's mode when the
   preference states s^p are permuted across the batch (exactly 0 for an obs-only policy).
 
@@ -23,8 +28,9 @@ from __future__ import annotations
 import torch
 
 from myoe_agent.core.imagination import imagine
-from myoe_agent.core.preference_regret import latent_regret, preference_regret
+from myoe_agent.core.preference_regret import intrinsic_reward, latent_regret, preference_regret
 from myoe_agent.core.qmop_ssm import QMoPSSM, State
+from myoe_agent.core.returns import gae
 
 Tensor = torch.Tensor
 
@@ -102,8 +108,27 @@ def probe_batch(model, batch: dict[str, Tensor], seed: int = 0,
         out[f"std/{q}"] = float(base[q].std())
         out[f"corr_rep/{q}"] = _corr(base[q], base["reward_rep"])
         out[f"sensitivity/{q}"] = float((moved[q] - again[q]).abs().mean())
+    out.update(_advantage_effect(model, traj))
     out["policy_pref_sensitivity"] = _policy_pref_sensitivity(model, traj, gen)
     return out
+
+
+def _advantage_effect(model, traj: dict[str, Tensor]) -> dict[str, float]:
+    """Advantages with and without the regret term, on the same values and discounts."""
+    ac, cfg = model.ac, model.ac.cfg
+    parts = ac.trajectory_rewards(traj, model.wm)  # the regret in the config's form
+    without = intrinsic_reward(parts["reward_rep"], None, parts["state_entropy"],
+                               cfg.reward_scale, 0.0, cfg.state_entropy_scale)
+    with_regret = without - (cfg.regret_scale or 1.0) * parts["regret"]  # eq. 9
+    _, value, slow = ac.critic(model.wm.ssm.rep_features(traj))
+    target = slow if cfg.slow_target else value
+    discount = cfg.discount * parts["cont"]
+    adv_with, _ = gae(with_regret, target, discount, cfg.lam)  # eq. 10-11
+    adv_without, _ = gae(without, target, discount, cfg.lam)
+    spread = float(adv_without.std())
+    change = float((adv_with - adv_without).std())
+    return {"advantage_corr": _corr(adv_with, adv_without),
+            "advantage_change": change / spread if spread > 0 else float("nan")}
 
 
 def _policy_pref_sensitivity(model, traj: dict[str, Tensor], gen: torch.Generator) -> float:
