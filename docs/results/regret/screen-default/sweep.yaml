@@ -3,7 +3,7 @@ agents:
 - myoe
 - myoe_noregret
 seeds:
-- 1
+- 2
 protocol:
   env_steps: 40000
   minutes: 240.0
