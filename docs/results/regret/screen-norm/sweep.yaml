@@ -2,7 +2,7 @@ name: screen-norm
 agents:
 - myoe
 seeds:
-- 0
+- 2
 protocol:
   env_steps: 40000
   minutes: 240.0
