@@ -85,8 +85,8 @@ def markdown(rows: list[dict], left_out: list[Path]) -> str:
     groups: dict[tuple, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
     for row in rows:
         groups[(row["task"], row["noise"])][variant(row)].append(row)
-    lines = [f"Success over the first {WINDOW} eval episodes (right after pretraining) and the "
-             f"last {WINDOW}, mean over seeds (each seed's value in brackets), and the online "
+    lines = [f"Success over the first {WINDOW} eval episodes (from right after pretraining) and "
+             f"the last {WINDOW}, mean over seeds (each seed's value in brackets), and the online "
              "gain (last minus first).", "",
              "| task | variant | seeds | train env steps | first 100 | last 100 | gain |",
              "|---|---|---|---|---|---|---|"]
