@@ -76,7 +76,9 @@ def probe_batch(model, batch: dict[str, Tensor], seed: int = 0,
     """The probe's figures on one batch of replayed sequences (the agent's tensors, as
     Agent.batch_tensors makes them) for a MYOE model (core.myoe_model). Keys: `mean/<q>`,
     `std/<q>`, `corr_rep/<q>`, `sensitivity/<q>` for each quantity of QUANTITIES, plus
-    `reroll_error` and `policy_pref_sensitivity`."""
+    `reroll_error`, `advantage_corr`, `advantage_change` and `policy_pref_sensitivity`. With
+    behaviour.regret_norm the probe moves the model's running regret scale as an update would:
+    probe a loaded copy, not the learner's model."""
     ssm = model.wm.ssm
     if not ssm.preference:
         raise ValueError("this agent has no preference branch (Drm-BC, MBC): it has no regret "
