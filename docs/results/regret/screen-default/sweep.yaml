@@ -3,6 +3,8 @@ agents:
 - myoe
 - myoe_noregret
 seeds:
+- 0
+- 1
 - 2
 protocol:
   env_steps: 40000

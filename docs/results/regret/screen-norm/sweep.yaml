@@ -2,6 +2,8 @@ name: screen-norm
 agents:
 - myoe
 seeds:
+- 0
+- 1
 - 2
 protocol:
   env_steps: 40000

@@ -2,6 +2,8 @@ name: screen-obspref
 agents:
 - myoe
 seeds:
+- 0
+- 1
 - 2
 protocol:
   env_steps: 40000
