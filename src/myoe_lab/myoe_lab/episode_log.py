@@ -75,16 +75,16 @@ def read_csv(path: str | os.PathLike) -> list[EpisodeRow]:
 def last_n_success(rows: list[EpisodeRow], n: int, mode: str = "eval") -> tuple[float, int]:
     """Success rate over the last `n` episodes of `mode` (the paper's headline figure), and how
     many episodes it is over (fewer than n early in a run)."""
-    chosen = [r for r in rows if r.mode == mode][-n:]
-    if not chosen:
-        return float("nan"), 0
-    return sum(r.success for r in chosen) / len(chosen), len(chosen)
+    return _success_rate([r for r in rows if r.mode == mode][-n:])
 
 
 def first_n_success(rows: list[EpisodeRow], n: int, mode: str = "eval") -> tuple[float, int]:
     """Success rate over the first `n` episodes of `mode` (for eval: the start, right after
     pretraining, against which last_n_success measures what was learned online)."""
-    chosen = [r for r in rows if r.mode == mode][:n]
+    return _success_rate([r for r in rows if r.mode == mode][:n])
+
+
+def _success_rate(chosen: list[EpisodeRow]) -> tuple[float, int]:
     if not chosen:
         return float("nan"), 0
     return sum(r.success for r in chosen) / len(chosen), len(chosen)
