@@ -71,7 +71,8 @@ def test_mean_and_std_over_seeds():
 def test_train_and_eval_steps_are_counted_apart_and_old_csvs_get_them(tmp_path):
     import types
 
-    from myoe_lab.evaluate import Progress, Protocol
+    from myoe_lab.protocol import Protocol
+    from myoe_lab.run_record import Progress
     progress = Progress(Protocol(env_steps=1000, eval_episodes=2))
     total = 0
     for mode, length in [("train", 150), ("eval", 100), ("eval", 120), ("train", 90)]:

@@ -25,7 +25,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from myoe_agent.tools import child_process, launch, record_demos
 from myoe_lab import sweep
-from myoe_lab.evaluate import Protocol
+from myoe_lab.protocol import Protocol
 
 GRAPH_NODES = {"/replay_server", "/learner", "/a0/sim_bridge", "/a0/actor"}
 BOOTSTRAPPED = b"_ROS_WHEELS_BOOTSTRAP_COMPLETE=1"  # the venv's re-exec sets it (see the .pth)

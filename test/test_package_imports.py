@@ -174,6 +174,18 @@ def test_no_import_cycle_between_the_projects_packages():
     assert find_cycle(project_edges()) == []
 
 
+def module_edges() -> dict[str, set[str]]:
+    """Module -> the project modules it imports, eagerly or inside a function (a deferred
+    import still ties the two into one unit: neither can be read, changed or moved alone)."""
+    return {module: {as_module(name) for name, _, _ in imports(module)
+                     if as_module(name) in modules() and as_module(name) != module}
+            for module in modules()}
+
+
+def test_no_import_cycle_between_modules():
+    assert find_cycle(module_edges()) == []
+
+
 def as_module(name: str) -> str:
     """The project module an imported name is or lies in (`a.b.Class` -> `a.b`)."""
     parts = name.split(".")
@@ -216,3 +228,4 @@ def test_the_checks_see_what_they_look_for():
         ["myoe_agent.core.agent"])  # the packages' __init__ and what config.py imports
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) == []
+    assert "myoe_lab.run_record" in module_edges()["myoe_lab.in_process_run"]

@@ -76,7 +76,7 @@ def header(report: Report, args: argparse.Namespace) -> None:
     import torch
 
     from myoe_agent.core.precision import cpu_description
-    from myoe_lab.evaluate import git_commit
+    from myoe_lab.run_record import git_commit
 
     gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "no GPU"
     report.say(f"bench: {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} CPUs "

@@ -16,15 +16,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import signal
-import subprocess
 import sys
-import threading
 import time
-from collections.abc import Callable
-from importlib import metadata
 from pathlib import Path
 
 import rclpy
@@ -34,60 +29,13 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-from myoe_agent.core.metrics_log import format_duration
-from myoe_agent.core.presets import DEFAULT_RECIPE
 from myoe_agent.tools import launch
-from myoe_lab import episode_log
 from myoe_lab.expert_demos import prepare_demos
+from myoe_lab.protocol import Protocol
 from myoe_lab.run_facts import RunningCells, config_precision, machine_facts
+from myoe_lab.run_record import Progress, format_ratio, interrupt_on_signals, write_results
 from myoe_robot_interface import qos
 from myoe_robot_interface.ros_domain import claim_domain_id
-
-VERSIONED = ("torch", "numpy", "mujoco", "metaworld", "robosuite", "gymnasium-robotics",
-             "ros-jazzy-rclpy", "safetensors", "rosbags")
-RUNNERS = ("graph", "in_process")  # in_process: myoe_lab.in_process_run
-
-
-@dataclasses.dataclass
-class Protocol:
-    robot: str = "metaworld"
-    task: str = "button-press-v3"
-    agent: str = "myoe"
-    preset: str = "cpu"
-    recipe: str = DEFAULT_RECIPE  # how the agent starts from its demos (presets.RECIPES)
-    device: str = "cpu"
-    seed: int = 0
-    env_steps: int = 0           # training env-step budget (0: none)
-    minutes: float = 0.0         # wall-clock budget (0: none)
-    episode_steps: int = 150     # episode length
-    cameras: tuple[str, ...] = ()
-    eval_interval: int = 5       # train episodes between evaluation rounds
-    eval_episodes: int = 5       # episodes per round
-    last_n: int = 100            # headline: success over the last N eval episodes
-    demos: int = 5
-    demo_noise: float = 0.0      # std of the noise on the experts' actions (imperfect demos)
-    run_dir: str = ""
-    config_overrides: str = "{}"  # JSON, given to actor and learner alike
-    num_envs: int = 1            # environments the sim bridge steps at once (batched actor)
-    runner: str = "graph"        # graph (the ROS nodes) or in_process (their parts, one process)
-    # in_process: keep the final learner checkpoint (agent.safetensors) and the replay
-    # (replay/) in the run directory, for the regret probe (myoe_lab.regret_probe)
-    keep_model: bool = False
-
-    def __post_init__(self) -> None:
-        if self.env_steps <= 0 and self.minutes <= 0:
-            raise ValueError("give a budget: env_steps > 0 and/or minutes > 0")
-        if self.eval_interval < 1 or self.eval_episodes < 1:
-            raise ValueError("eval_interval and eval_episodes must be at least 1")
-        if self.num_envs < 1:
-            raise ValueError("num_envs must be at least 1")
-        if self.runner not in RUNNERS:
-            raise ValueError(f"runner must be one of {', '.join(RUNNERS)}, got {self.runner!r}")
-        if self.runner == "in_process" and self.num_envs != 1:
-            raise ValueError("the in_process runner steps one environment (num_envs 1)")
-        if self.keep_model and self.runner != "in_process":
-            raise ValueError("keep_model is for the in_process runner (a graph run keeps its "
-                             "learner checkpoints and replay in its run directory anyway)")
 
 
 def graph_config(p: Protocol, run_dir: Path, demo_dir: Path) -> dict:
@@ -106,59 +54,6 @@ def graph_config(p: Protocol, run_dir: Path, demo_dir: Path) -> dict:
         "replay_server": {"parameters": {"demo_paths": [str(demo_dir)], "seed": p.seed}},
         "learner": {"parameters": {"log_every_s": 30.0}},
     }
-
-
-class Progress:
-    """Collects episode results; prints one line per finished evaluation round."""
-
-    def __init__(self, p: Protocol) -> None:
-        self.p = p
-        self.rows: list[episode_log.EpisodeRow] = []
-        self.start = time.monotonic()
-        self.train_steps = 0
-        self.eval_steps = 0
-        self._evals_in_round = 0
-        self.on_round: Callable[[], object] | None = None  # after each eval round's line
-
-    @property
-    def elapsed(self) -> float:
-        return time.monotonic() - self.start
-
-    def on_result(self, msg: EpisodeResult) -> None:
-        if msg.mode == "train":
-            self.train_steps += msg.length
-        else:
-            self.eval_steps += msg.length
-        self.rows.append(episode_log.EpisodeRow.from_msg(msg, self.elapsed, self.train_steps,
-                                                         self.eval_steps))
-        if msg.mode == "train":
-            return
-        self._evals_in_round += 1
-        if self._evals_in_round == self.p.eval_episodes:
-            self._evals_in_round = 0
-            self.print_round(msg)
-            if self.on_round is not None:
-                self.on_round()
-
-    def print_round(self, msg: EpisodeResult) -> None:
-        rounds = episode_log.eval_rounds(self.rows, self.p.eval_episodes)
-        last, count = episode_log.last_n_success(self.rows, self.p.last_n)
-        print(f"[eval] round {len(rounds):>3} | success {rounds[-1][1]:.2f} | last {count} "
-              f"eval: {last:.2f} | train episodes {msg.train_episodes}, train steps "
-              f"{self.train_steps} | policy v{msg.policy_version} | "
-              f"{format_duration(self.elapsed)} elapsed{self.eta()}", flush=True)
-
-    def eta(self) -> str:
-        left = []
-        if self.p.minutes:
-            left.append(self.p.minutes * 60 - self.elapsed)
-        if self.p.env_steps and self.train_steps:
-            left.append(self.elapsed * (self.p.env_steps / self.train_steps - 1))
-        return f", ETA {format_duration(min(left))}" if left else ""
-
-    def budget_spent(self) -> bool:
-        return bool((self.p.minutes and self.elapsed >= self.p.minutes * 60) or
-                    (self.p.env_steps and self.train_steps >= self.p.env_steps))
 
 
 def run(p: Protocol) -> tuple[Path, dict]:
@@ -185,7 +80,7 @@ def run(p: Protocol) -> tuple[Path, dict]:
                      "actor": node.create_client(Stats, "/a0/actor/stats")}
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    previous = _interrupt_on_signals()
+    previous = interrupt_on_signals()
     try:
         graph.start()  # this process's own node above is not counted as foreign
     except launch.ForeignNodesError as err:
@@ -234,107 +129,6 @@ def ask_stats(executor, client, timeout_s: float = 5.0) -> dict[str, float]:
         client.remove_pending_request(future)
         return {}
     return dict(zip(future.result().keys, future.result().values))
-
-
-def ratio_summary(replay: dict[str, float], actor: dict[str, float],
-                  train_env_steps: int) -> dict[str, float | None]:
-    """The train ratio the run achieved against the configured one, from the replay server's
-    counters: updates (main batches) per training env step, and how long the actor was held."""
-    samples, sampled = replay.get("samples", 0.0), replay.get("sampled_steps", 0.0)
-    configured = replay.get("samples_per_insert")
-    achieved = samples / train_env_steps if train_env_steps and replay else None
-    per_update = sampled / samples if samples else None
-    return {
-        "updates_per_env_step": None if achieved is None else round(achieved, 5),
-        "configured_updates_per_env_step":
-            round(configured / per_update, 5) if configured and per_update else None,
-        "replayed_steps_per_env_step":
-            round(sampled / train_env_steps, 3) if train_env_steps and replay else None,
-        "samples_per_insert": configured,
-        "actor_held_s": actor.get("held_s"),
-    }
-
-
-def format_ratio(summary: dict) -> str:
-    """'0.0312 updates per env step (configured 0.0312)', or why it is not known."""
-    achieved = summary.get("updates_per_env_step")
-    configured = summary.get("configured_updates_per_env_step")
-    if achieved is None:
-        return "updates per env step unknown (the replay server did not answer)"
-    text = f"{achieved:.4f} updates per env step"
-    if configured:
-        text += f" (configured {configured:.4f}, {achieved / configured:.0%})"
-    return text
-
-
-def _interrupt_on_signals() -> dict:
-    """Ctrl-C and SIGTERM end the run the same way (nodes stop and save, results are written),
-    also when started in the background, where SIGINT arrives ignored (and the nodes would
-    inherit that). Returns the handlers it replaced."""
-    if threading.current_thread() is not threading.main_thread():
-        return {}
-
-    def interrupt(_signum, _frame):
-        raise KeyboardInterrupt
-
-    previous = {}
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        previous[signum] = signal.getsignal(signum)
-        signal.signal(signum, interrupt)
-    return previous
-
-
-def write_results(p: Protocol, run_dir: Path, progress: Progress, dead, codes,
-                  interrupted: bool, node_stats: dict | None = None,
-                  extra: dict | None = None) -> dict:
-    """results.csv and run.json; `extra` adds to (or replaces) run.json's figures."""
-    episode_log.write_csv(progress.rows, run_dir / "results.csv")
-    last, count = episode_log.last_n_success(progress.rows, p.last_n)
-    first, first_count = episode_log.first_n_success(progress.rows, p.last_n)
-    summary = {
-        "protocol": dataclasses.asdict(p), "versions": versions(), "git": git_commit(),
-        "success_last_n": last, "last_n_episodes": count,
-        # the start (the first N eval episodes, right after pretraining): last minus first is
-        # what the run learned online
-        "success_first_n": first, "first_n_episodes": first_count,
-        "train_env_steps": progress.train_steps, "eval_env_steps": progress.eval_steps,
-        "train_episodes": sum(r.mode == "train" for r in progress.rows),
-        "eval_episodes": sum(r.mode == "eval" for r in progress.rows),
-        "wall_s": round(progress.elapsed, 1), "exit_codes": codes,
-        "failed_node": dead.name if dead is not None else None, "interrupted": interrupted,
-        **ratio_summary((node_stats or {}).get("replay", {}), (node_stats or {}).get("actor", {}),
-                        progress.train_steps),
-        **(extra or {}),
-    }
-    (run_dir / "run.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
-    if dead is not None:
-        print(f"[eval] node {dead.name} died with exit code {dead.process.returncode}; see "
-              f"{dead.log_path}", file=sys.stderr, flush=True)
-    return summary
-
-
-def versions() -> dict[str, str]:
-    out = {}
-    for name in VERSIONED:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    out["python"] = sys.version.split()[0]
-    return out
-
-
-def git_commit() -> str:
-    root = os.environ.get("MYOE_ROOT", ".")
-    try:
-        commit = subprocess.run(["git", "-C", root, "rev-parse", "HEAD"], capture_output=True,
-                                text=True, timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", root, "status", "--porcelain",
-                                "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return commit + ("-dirty" if dirty else "")
 
 
 def add_arguments(parser: argparse.ArgumentParser, defaults: Protocol) -> None:

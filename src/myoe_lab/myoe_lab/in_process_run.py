@@ -52,12 +52,12 @@ def episode_msg(episode: dict, mode: str, episode_id: int, counts: dict[str, int
 
 
 def run(p) -> tuple[Path, dict]:
-    """Run the protocol `p` (evaluate.Protocol) here; the run directory and run.json's summary."""
+    """Run the protocol `p` (protocol.Protocol) here; the run directory and run.json's summary."""
     from myoe_agent.core import train_loop as tl
     from myoe_agent.core.metrics_log import MetricsLog
     from myoe_agent.nodes.agent_setup import make_agent
-    from myoe_lab.evaluate import Progress, _interrupt_on_signals, write_results
     from myoe_lab.run_facts import PhaseClock, RunningCells, TimedEnv, machine_facts
+    from myoe_lab.run_record import Progress, interrupt_on_signals, write_results
     from myoe_sim_bridge.envs.registry import make_env
 
     run_dir = Path(p.run_dir or f"runs/{p.task}-{p.agent}-seed{p.seed}-in-process-"
@@ -112,7 +112,7 @@ def run(p) -> tuple[Path, dict]:
             with clock.phase("update_s"):
                 learner.train_owed()
 
-        previous = _interrupt_on_signals()  # SIGTERM too: the results are still written
+        previous = interrupt_on_signals()  # SIGTERM too: the results are still written
         try:
             if learner.pretraining_left():
                 with clock.phase("pretrain_s"):

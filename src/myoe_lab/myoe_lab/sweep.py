@@ -53,8 +53,8 @@ from myoe_agent.core.presets import DEFAULT_RECIPE
 from myoe_agent.tools import launch
 from myoe_agent.tools.child_process import die_with_parent
 from myoe_lab.cell_lock import CellLock
-from myoe_lab.evaluate import Protocol
 from myoe_lab.grid_yaml import load_grid_yaml
+from myoe_lab.protocol import Protocol
 from myoe_robot_interface.ros_domain import claim_domain_id
 
 PER_CELL = ("task", "agent", "seed", "demo_noise", "run_dir")  # set by the grid, not protocol
