@@ -54,8 +54,8 @@ def episode_msg(episode: dict, mode: str, episode_id: int, counts: dict[str, int
 def run(p) -> tuple[Path, dict]:
     """Run the protocol `p` (protocol.Protocol) here; the run directory and run.json's summary."""
     from myoe_agent.core import train_loop as tl
+    from myoe_agent.core.agent_choice import AgentChoice, make_agent
     from myoe_agent.core.metrics_log import MetricsLog
-    from myoe_agent.nodes.agent_setup import make_agent
     from myoe_lab.run_facts import PhaseClock, RunningCells, TimedEnv, machine_facts
     from myoe_lab.run_record import Progress, interrupt_on_signals, write_results
     from myoe_sim_bridge.envs.registry import make_env
@@ -72,10 +72,9 @@ def run(p) -> tuple[Path, dict]:
     if p.cameras:
         options["cameras"] = list(p.cameras)
     env = make_env(p.robot, p.task, **options)
-    agent = make_agent({"preset": p.preset, "agent": p.agent, "recipe": p.recipe,
-                        "device": p.device, "agent_seed": p.seed,
-                        "overrides": p.config_overrides,
-                        "torch_threads": int(os.environ.get("OMP_NUM_THREADS", "1"))}, env.spec)
+    agent = make_agent(AgentChoice(p.preset, p.agent, p.recipe, p.device, p.seed,
+                                   p.config_overrides,
+                                   int(os.environ.get("OMP_NUM_THREADS", "1"))), env.spec)
     progress = Progress(p)
     counts = {"train_episodes": 0, "eval_episodes": 0, "env_steps": 0}
     interrupted = False

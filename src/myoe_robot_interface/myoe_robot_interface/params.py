@@ -1,5 +1,5 @@
 """Parameter declaration with descriptors, and waiting for a robot's spec: what every node of the
-graph shares (the agent's parameters: `myoe_agent.nodes.agent_setup`)."""
+graph shares (the agent's parameters: `myoe_agent.core.agent_choice`)."""
 
 from __future__ import annotations
 

@@ -32,7 +32,7 @@ from rclpy.task import Future
 
 from myoe_agent import tensor_conversions
 from myoe_agent.core.actor_loop import ActorLoop, ActorSettings
-from myoe_agent.nodes import agent_setup
+from myoe_agent.core.agent_choice import AgentChoice, make_agent
 from myoe_agent.nodes.actor_batch import BatchIO
 from myoe_agent.nodes.ratio_hold import RatioHold, check_setting, holds_for_learner
 from myoe_agent.nodes.settings import declare_settings
@@ -49,7 +49,7 @@ class ActorNode(Node):
         super().__init__("actor", **kwargs)
         self.settings = declare_settings(self, ActorSettings)
         check_setting(self.settings.hold_for_learner)
-        self.agent_params = agent_setup.declare_agent_params(self)
+        self.agent_choice = declare_settings(self, AgentChoice)
         self.finished = Future()  # done after max_episodes, or after a reset that failed
         self.loop: ActorLoop | None = None
         self.ready = False
@@ -60,7 +60,7 @@ class ActorNode(Node):
     def setup(self, spec: RobotSpec) -> None:
         """Build the agent for the robot's spec, then open the interfaces and start."""
         self.spec, io = spec, self._io
-        self.agent = agent_setup.make_agent(self.agent_params, spec)
+        self.agent = make_agent(self.agent_choice, spec)
         n = self.spec_waiter.num_envs
         self.loop = ActorLoop(self.agent, spec, self.settings, self.get_logger(), num_envs=n)
         self.pub_result = self.create_publisher(EpisodeResult, "episode_result", qos.STEPS)
@@ -84,8 +84,8 @@ class ActorNode(Node):
         self.tmr_start = self.create_timer(0.1, self.start_first_episode, callback_group=io)
         self.ready = True
         self.get_logger().info(f"actor for {spec.robot}/{spec.task} in {self.settings.mode} "
-                               f"mode, agent {self.agent_params['agent']}/"
-                               f"{self.agent_params['preset']}, {n} env(s); "
+                               f"mode, agent {self.agent_choice.agent}/"
+                               f"{self.agent_choice.preset}, {n} env(s); "
                                f"{'held' if self.hold else 'never held'} by the train ratio")
 
     # what tests and tools read: the loop's counts, version and failure

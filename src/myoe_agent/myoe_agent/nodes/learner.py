@@ -31,8 +31,8 @@ from rclpy.task import Future
 
 from myoe_agent import tensor_conversions
 from myoe_agent.core import weights_codec
+from myoe_agent.core.agent_choice import AgentChoice, make_agent
 from myoe_agent.core.learner_loop import LearnerLoop, LearnerSettings, ResumeError, open_agent
-from myoe_agent.nodes import agent_setup
 from myoe_agent.nodes.settings import declare_settings
 from myoe_agent.nodes.thread_call import call_from_thread
 from myoe_robot_interface import params, qos
@@ -45,7 +45,7 @@ class LearnerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("learner", **kwargs)
-        self.agent_params = agent_setup.declare_agent_params(self)
+        self.agent_choice = declare_settings(self, AgentChoice)
         self.settings = s = declare_settings(self, LearnerSettings)
         self.finished = Future()
         self.failed: str | None = None
@@ -77,10 +77,10 @@ class LearnerNode(Node):
 
     def setup(self, spec: RobotSpec) -> None:
         """Build or resume the agent, publish its weights, start the training thread."""
-        fresh = agent_setup.make_agent(self.agent_params, spec)
+        fresh = make_agent(self.agent_choice, spec)
         try:
             agent = open_agent(fresh, self.settings.run_dir, self.settings.keep_checkpoints, spec,
-                               self.agent_params["device"], self.get_logger())
+                               self.agent_choice.device, self.get_logger())
         except ResumeError as err:
             self.fail(str(err))
             return
