@@ -22,11 +22,12 @@ pytestmark = pytest.mark.slow
 
 def write_config(tmp_path: Path, demos: Path) -> Path:
     config = {
-        "run_dir": str(tmp_path / "run"), "num_actors": 1, "agent": {"preset": "tiny"},
+        "run_dir": str(tmp_path / "run"), "num_actors": 1,
+        # the train ratio: the replay server's samples_per_insert follows it
+        "agent": {"preset": "tiny", "config_overrides": '{"runtime.train_ratio": 8.0}'},
         "robot": {"parameters": {"robot": "pointmass", "task": "reach", "seed": 0,
                                  "max_episode_steps": 40}},
-        "replay_server": {"parameters": {"demo_paths": [str(demos)], "min_size_to_sample": 64,
-                                         "samples_per_insert": 8.0}},
+        "replay_server": {"parameters": {"demo_paths": [str(demos)], "min_size_to_sample": 64}},
         "learner": {"parameters": {"publish_every": 5, "log_every_s": 1.0,
                                    "checkpoint_every_s": 2.0, "tensorboard": False}},
     }

@@ -27,7 +27,7 @@ EPISODE_STEPS = 40
 # the tiny preset imagines from all B*T replayed states; 64 of them (as the cpu preset) make an
 # update ~3x faster, and the graph's mechanics, not the learning, are under test here
 AGENT_CONFIG = ('{"behaviour.imag_starts": 64, "runtime.pretrain_updates": 12, '
-                '"runtime.demo_fraction": 0.25}')
+                '"runtime.demo_fraction": 0.25, "runtime.train_ratio": 8.0}')
 
 
 def overrides(**values) -> list[Parameter]:

@@ -242,11 +242,12 @@ def test_every_launcher_starts_its_children_with_the_helper(tmp_path, monkeypatc
 def small_config(tmp_path: Path) -> dict:
     """test_bringup's graph without demonstrations: the point mass and the tiny preset."""
     return {
-        "run_dir": str(tmp_path / "run"), "num_actors": 1, "agent": {"preset": "tiny"},
+        "run_dir": str(tmp_path / "run"), "num_actors": 1,
+        # the train ratio: the replay server's samples_per_insert follows it
+        "agent": {"preset": "tiny", "config_overrides": '{"runtime.train_ratio": 8.0}'},
         "robot": {"parameters": {"robot": "pointmass", "task": "reach", "seed": 0,
                                  "max_episode_steps": 40}},
-        "replay_server": {"parameters": {"demo_paths": [], "min_size_to_sample": 64,
-                                         "samples_per_insert": 8.0}},
+        "replay_server": {"parameters": {"demo_paths": [], "min_size_to_sample": 64}},
         "learner": {"parameters": {"log_every_s": 1.0, "checkpoint_every_s": 3600.0,
                                    "tensorboard": False}},
     }

@@ -52,7 +52,7 @@ RUN = {
     "actor.parameters.eval_episodes": 1,
     "replay_server.parameters.demo_paths": [],
     "replay_server.parameters.min_size_to_sample": 2 * (STEPS + 1),
-    "replay_server.parameters.samples_per_insert": 8.0,
+    "agent.config_overrides": '{"runtime.train_ratio": 8.0}',  # the replay's ratio too
     "learner.parameters.publish_every": 3,
     "learner.parameters.log_every_s": 1.0,
     "learner.parameters.checkpoint_every_s": 3600.0,

@@ -41,7 +41,7 @@ PRETRAIN = 12       # at the end of pretraining (update 12), then at every 5th u
 PUBLISH_EVERY = 5   # ...), so version 3 comes after at least 20 updates, 8 of them online
 MIN_UPDATES = 20
 AGENT_CONFIG = json.dumps({"behaviour.imag_starts": 64, "runtime.pretrain_updates": PRETRAIN,
-                           "runtime.demo_fraction": 0.25})
+                           "runtime.demo_fraction": 0.25, "runtime.train_ratio": 8.0})
 
 
 def load_two_hosts():
@@ -61,8 +61,7 @@ def graph_config(tmp_path: Path, demos: Path) -> dict:
         "robot": {"parameters": {"robot": "pointmass", "task": "reach", "seed": 1,
                                  "max_episode_steps": EPISODE_STEPS}},
         "actor": {"parameters": {"eval_interval": 3, "eval_episodes": 1}},
-        "replay_server": {"parameters": {"demo_paths": [str(demos)], "min_size_to_sample": 64,
-                                         "samples_per_insert": 8.0}},
+        "replay_server": {"parameters": {"demo_paths": [str(demos)], "min_size_to_sample": 64}},
         "learner": {"parameters": {"publish_every": PUBLISH_EVERY, "log_every_s": 5.0,
                                    "checkpoint_every_s": 3600.0, "tensorboard": False}},
     }

@@ -3,6 +3,7 @@
   ros__parameters:
     preset: cpu                 # agent size preset: tiny | cpu | pixels_cpu | paper_12m
     agent: myoe                 # myoe | dreamer_bc | mbc | mbc_rnn | mbc_vae | ppo_bc | laifo
+    recipe: selfimit            # selfimit | bootstrap | paper: how the agent starts from its demos
     device: cpu
     agent_seed: 0
     torch_threads: 1            # torch CPU threads (0: one per core); 1 keeps the graph fed on 2 cores

@@ -3,6 +3,7 @@
   ros__parameters:
     preset: cpu
     agent: myoe
+    recipe: selfimit
     device: cpu                 # cuda with a GPU
     agent_seed: 0
     torch_threads: 1            # torch CPU threads (0: one per core); 1 keeps the graph fed on 2 cores

@@ -3,31 +3,60 @@ graph shares (the agent's parameters: `myoe_agent.core.agent_choice`)."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
 from myoe_msgs.srv import GetSpec
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 
 from myoe_robot_interface import conversions
 from myoe_robot_interface.spec import RobotSpec
 
 
-def declare(node: Node, name: str, default: Any, description: str, read_only: bool = True):
+def declare(node: Node, name: str, default: Any, description: str, read_only: bool = True,
+            low: float | None = None, high: float | None = None):
     """Declare one parameter with a description and return its value, of the default's type.
 
     A whole number given for a float parameter (`rate: 30` in a YAML) is taken as a float,
-    where plain rclpy would refuse it; any other type mismatch is a ValueError naming it."""
+    where plain rclpy would refuse it; any other type mismatch is a ValueError naming it.
+    `low`/`high` (inclusive) bound a number: they are the descriptor's range (what `ros2 param
+    describe` shows), and a value outside them is a ValueError naming the parameter."""
     descriptor = ParameterDescriptor(description=description, read_only=read_only,
                                      dynamic_typing=True)
-    value = node.declare_parameter(name, default, descriptor).value
+    if low is not None or high is not None:
+        set_range(descriptor, default, low, high)
+    bounds = f"[{'' if low is None else low}, {'' if high is None else high}]"
+    try:
+        value = node.declare_parameter(name, default, descriptor).value
+    except InvalidParameterValueException as err:  # rclpy's own range check
+        raise ValueError(f"parameter {name!r} must be in {bounds} ({err})") from None
     if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
+        value = float(value)
     if type(value) is not type(default):
         raise ValueError(f"parameter {name!r} must be of type {type(default).__name__} (like "
                          f"{default!r}), got {value!r}")
+    if (low is not None and value < low) or (high is not None and value > high):
+        raise ValueError(f"parameter {name!r} must be in {bounds}, got {value!r}")
     return value
+
+
+def set_range(descriptor: ParameterDescriptor, default: Any, low: float | None,
+              high: float | None) -> None:
+    """The descriptor's integer or floating-point range (an open end: the type's extreme).
+    rclpy checks a value of the default's type against it; declare() checks every value."""
+    if isinstance(default, bool) or not isinstance(default, int | float):
+        raise TypeError(f"a range needs a number default, got {default!r}")
+    if isinstance(default, int):
+        descriptor.integer_range = [IntegerRange(
+            from_value=int(low) if low is not None else -(2 ** 63),
+            to_value=int(high) if high is not None else 2 ** 63 - 1, step=0)]
+    else:
+        descriptor.floating_point_range = [FloatingPointRange(
+            from_value=float(low) if low is not None else -math.inf,
+            to_value=float(high) if high is not None else math.inf, step=0.0)]
 
 
 class SpecWaiter:

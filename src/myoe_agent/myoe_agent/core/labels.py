@@ -28,6 +28,7 @@ import dataclasses
 import numpy as np
 
 from myoe_agent.core.episode import Episode, length
+from myoe_agent.core.settings import setting
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,13 +36,16 @@ class LabelConfig:
     """Constants of the labelling procedure (reference defaults: disc 0.999, thr 1e-3, fail
     0.97; the reference's per-suite overlays use e.g. 0.998/0.98 for 250-step Meta-World)."""
 
-    discount: float = 0.999  # decay of the positive label per step before a success
-    threshold: float = 1e-3  # positive labels below this are 0
-    failure_decay: float = 0.97  # failed episodes: rho_t = -fail^(T-1-t)
+    discount: float = setting(0.999, "rho decay per step before a success", low=0.0,
+                              high=1.0)
+    threshold: float = setting(1e-3, "positive labels below this are 0", low=0.0, high=1.0)
+    failure_decay: float = setting(0.97, "failed episodes: rho_t = -decay^(T-1-t)", low=0.0,
+                                   high=1.0)
     # The reference multiplies the expert flag by the episode's success, so a failed expert
     # episode is labelled like any failed one. The paper treats demonstrations as successful
     # trajectories; the default follows it (and myoe-method.md: "expert episodes always can").
-    expert_needs_success: bool = False
+    expert_needs_success: bool = setting(False, "true: a failed expert episode is labelled "
+                                         "failed (reference)")
 
     def __post_init__(self) -> None:
         if not 0.0 < self.discount <= 1.0:

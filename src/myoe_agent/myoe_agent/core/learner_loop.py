@@ -36,6 +36,7 @@ from myoe_agent.core.keep_freed_memory import keep_freed_memory
 from myoe_agent.core.metrics_log import MetricsLog, RateMeter, format_duration
 from myoe_agent.core.prefetch import Prefetcher
 from myoe_agent.core.settings import setting
+from myoe_agent.core.train_ratio import TrainRatioMismatch, replay_ratio_problem
 from myoe_agent.core.update_batches import NoDemos, ReplayBatches, Sample, UpdateBatches
 from myoe_agent.core.weights_version import WeightsVersion
 
@@ -111,7 +112,7 @@ class LearnerLoop:
 
     def __init__(self, agent: Any, settings: LearnerSettings, sample: Sample,
                  publish: Callable[[WeightsOut], None] | None, log: Any, *,
-                 replay_stats: Callable[[], dict[str, float]] = dict,
+                 replay_stats: Callable[[], dict[str, float]] | None = None,
                  shut_down: Callable[[], bool] = lambda: False,
                  pretrain_updates: int | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
@@ -119,7 +120,10 @@ class LearnerLoop:
             agent, settings, sample, publish, log
         # before the training and prefetch threads start: they then share the main arena
         keep_freed_memory()
-        self.replay_stats, self.shut_down, self.clock = replay_stats, shut_down, clock
+        # None: no replay to ask (then the train ratio is not checked, check_train_ratio)
+        self.replay_stats = replay_stats or dict
+        self._check_ratio = replay_stats is not None
+        self.shut_down, self.clock = shut_down, clock
         runtime = agent.config.runtime
         self.pretrain_updates = runtime.pretrain_updates if pretrain_updates is None \
             else pretrain_updates
@@ -179,6 +183,11 @@ class LearnerLoop:
         sets `failed` and is raised, unless it came from the shutdown (then it is logged and
         the run ends as a stop does)."""
         try:
+            self.check_train_ratio()
+        except TrainRatioMismatch as err:
+            self.failed = f"the learner refuses to train: {err}"
+            raise
+        try:
             if self.pretraining_left():
                 self.pretrain_phase()
             self.online_phase()
@@ -196,6 +205,31 @@ class LearnerLoop:
                 self.save_checkpoint()
                 if not self.shut_down():
                     self.publish()
+
+    def check_train_ratio(self, say_after_s: float = 10.0) -> None:
+        """Wait for the replay's stats and raise TrainRatioMismatch when its samples_per_insert
+        is not this config's runtime.train_ratio (core.train_ratio); 0 (no ratio) is said."""
+        if not self._check_ratio:
+            return
+        start, said = self.clock(), False
+        while not self.stopping():
+            stats = self.replay_stats()
+            if "samples_per_insert" in stats:
+                break
+            if not said and self.clock() - start >= say_after_s:
+                self.log.info("waiting for the replay server's stats (its train ratio)")
+                said = True
+            self.stop_event.wait(0.1)
+        else:
+            return
+        ratio, replay = self.agent.config.runtime.train_ratio, stats["samples_per_insert"]
+        problem = replay_ratio_problem(ratio, replay)
+        if problem is not None:
+            raise TrainRatioMismatch(problem)
+        if replay == 0:
+            self.log.warning(f"the replay server has no train ratio (samples_per_insert 0): "
+                             f"this learner trains as fast as batches come, not at its "
+                             f"runtime.train_ratio {ratio:g}")
 
     def pretrain_phase(self) -> None:
         """The demo bootstrap's first phase: updates on demo-only batches, then the first

@@ -12,11 +12,24 @@ import dataclasses
 from typing import Any
 
 
-def setting(default: Any, doc: str) -> Any:
-    """A dataclass field with a default and a one-line description."""
-    return dataclasses.field(default=default, metadata={"doc": doc})
+def setting(default: Any, doc: str, low: float | None = None, high: float | None = None) -> Any:
+    """A dataclass field with a default, a one-line description and, for a number, the bounds
+    of its values (inclusive; the node declares them as the parameter's range)."""
+    return dataclasses.field(default=default, metadata={"doc": doc, "range": (low, high)})
 
 
-def describe(cls: type) -> dict[str, tuple[Any, str]]:
-    """{field name: (default, description)} of a settings dataclass, in field order."""
-    return {f.name: (f.default, f.metadata.get("doc", "")) for f in dataclasses.fields(cls)}
+@dataclasses.dataclass(frozen=True)
+class Described:
+    """What a node declares for one settings field."""
+
+    default: Any
+    doc: str
+    low: float | None = None
+    high: float | None = None
+
+
+def describe(cls: type) -> dict[str, Described]:
+    """{field name: Described} of the `setting` fields of a settings dataclass, in field order
+    (a field made otherwise, e.g. a nested settings dataclass, is not a parameter)."""
+    return {f.name: Described(f.default, f.metadata["doc"], *f.metadata["range"])
+            for f in dataclasses.fields(cls) if "doc" in f.metadata}

@@ -33,6 +33,7 @@ from myoe_agent import tensor_conversions
 from myoe_agent.core import weights_codec
 from myoe_agent.core.agent_choice import AgentChoice, make_agent
 from myoe_agent.core.learner_loop import LearnerLoop, LearnerSettings, ResumeError, open_agent
+from myoe_agent.core.train_ratio import TrainRatioMismatch
 from myoe_agent.nodes.settings import declare_settings
 from myoe_agent.nodes.thread_call import call_from_thread
 from myoe_robot_interface import params, qos
@@ -100,6 +101,9 @@ class LearnerNode(Node):
     def train(self) -> None:
         try:
             self.loop.run()
+        except TrainRatioMismatch:  # a refusal before training, said by fail(): no traceback
+            self.fail(self.loop.failed)
+            return
         except Exception as err:  # raised again: a dead training thread must be loud
             self.fail(self.loop.failed or f"training stopped: {type(err).__name__}: {err}")
             raise

@@ -16,6 +16,7 @@ Everything else is core.replay.ReplayService; see its docstring.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -31,9 +32,22 @@ from rclpy.task import Future
 from myoe_agent import tensor_conversions
 from myoe_agent.core.labels import LabelConfig
 from myoe_agent.core.replay import Chunk, ReplayConfig, ReplayError, ReplayService
+from myoe_agent.core.settings import setting
+from myoe_agent.nodes.settings import declare_settings
 from myoe_robot_interface import params
 from myoe_robot_interface.run_node import run_node
 from myoe_robot_interface.spec import RobotSpec
+
+
+@dataclasses.dataclass(frozen=True)
+class ReplayNodeSettings:
+    """The node's own parameters (the replay's are core.replay.ReplayConfig's fields, the
+    labels' core.labels.LabelConfig's as label_<field>; demo_paths is a string array)."""
+
+    directory: str = setting("runs/default/replay", "replay storage directory (created; "
+                             "relative paths from the working directory)")
+    spec_file: str = setting("", "RobotSpec JSON instead of asking get_spec")
+    robot_namespace: str = setting("", "namespace of the robot whose get_spec gives the spec")
 
 
 class ReplayServerNode(Node):
@@ -41,38 +55,14 @@ class ReplayServerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("replay_server", **kwargs)
-        d = params.declare
-        self.directory = d(self, "directory", "runs/default/replay", "replay storage "
-                           "directory (created; relative paths from the working directory)")
-        spec_file = d(self, "spec_file", "", "RobotSpec JSON instead of asking get_spec")
-        robot_ns = d(self, "robot_namespace", "", "namespace of the robot whose get_spec "
-                     "gives the spec")
+        s = declare_settings(self, ReplayNodeSettings)
+        self.directory = s.directory
         self.demo_paths = self.declare_parameter(
             "demo_paths", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
                 description="expert episode files or directories, loaded at every start",
                 read_only=True)).value or []
-        labels = LabelConfig(
-            discount=d(self, "label_discount", 0.999, "rho decay per step before a success"),
-            threshold=d(self, "label_threshold", 0.001, "positive labels below are 0"),
-            failure_decay=d(self, "label_failure_decay", 0.97, "failed episodes: "
-                            "-decay^(T-1-t)"),
-            expert_needs_success=d(self, "expert_needs_success", False, "true: a failed "
-                                   "expert episode is labelled failed (reference)"))
-        self.config = ReplayConfig(
-            capacity=d(self, "capacity", 500_000, "main table capacity in steps (FIFO)"),
-            positive_capacity=d(self, "positive_capacity", 500_000, "positive table "
-                                "capacity in steps (experts kept on top)"),
-            samples_per_insert=d(self, "samples_per_insert", 32.0, "train ratio: sampled "
-                                 "steps per inserted step (0: no limit)"),
-            min_size_to_sample=d(self, "min_size_to_sample", 64, "main-table steps before "
-                                 "any sampling"),
-            error_buffer=d(self, "error_buffer", 4096.0, "steps the learner may run ahead"),
-            max_sample_wait_s=d(self, "max_sample_wait_s", 10.0, "cap on the wait of a "
-                                "sample or may_insert request"),
-            on_corrupt=d(self, "on_corrupt", "quarantine", "a corrupt file at start: "
-                         "quarantine (move to corrupt/, log an error) or fail"),
-            seed=d(self, "seed", 0, "sampling seed"), labels=labels)
-
+        self.config = declare_settings(self, ReplayConfig,
+                                       labels=declare_settings(self, LabelConfig, "label_"))
         self.finished = Future()  # done with False when the server cannot start
         self.failed: str | None = None
         self.service: ReplayService | None = None
@@ -80,15 +70,16 @@ class ReplayServerNode(Node):
         self.grp_sample = MutuallyExclusiveCallbackGroup()
         self.grp_stats = MutuallyExclusiveCallbackGroup()
         self.grp_hold = MutuallyExclusiveCallbackGroup()
-        if spec_file:
+        if s.spec_file:
             try:
-                spec = read_spec_file(spec_file)
+                spec = read_spec_file(s.spec_file)
             except ValueError as err:
                 self.fail(str(err))
             else:
                 self.start(spec)
         else:
-            service = f"{robot_ns.rstrip('/')}/get_spec" if robot_ns else "get_spec"
+            ns = s.robot_namespace
+            service = f"{ns.rstrip('/')}/get_spec" if ns else "get_spec"
             self.spec_waiter = params.SpecWaiter(self, service, self.start,
                                                  callback_group=self.grp_stats)
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import copy
 import gc
+import json
 import os
 import signal
 import subprocess
@@ -46,6 +47,8 @@ from typing import Any
 import yaml
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
+from myoe_agent.core.agent_choice import AgentChoice
+from myoe_agent.core.train_ratio import TrainRatioMismatch, graph_replay_ratio
 from myoe_agent.tools.child_process import die_with_parent
 
 SECTIONS = ("run_dir", "num_actors", "num_envs", "agent", "robot", "actor", "replay_server",
@@ -303,7 +306,24 @@ def normalise(config: dict[str, Any]) -> dict[str, Any]:
     for section in ("actor", "replay_server", "learner"):
         c.setdefault(section, {})
         c[section].setdefault("parameters", {})
+    if isinstance(c["agent"].get("config_overrides"), dict):  # a YAML mapping: the JSON text
+        c["agent"]["config_overrides"] = json.dumps(c["agent"]["config_overrides"])
+    replay = c["replay_server"]["parameters"]
+    replay["samples_per_insert"] = replay_train_ratio(c["agent"],
+                                                      replay.get("samples_per_insert"))
     return c
+
+
+def replay_train_ratio(agent: dict[str, Any], given: float | None) -> float:
+    """The replay server's samples_per_insert: the agent config's runtime.train_ratio (the one
+    train ratio, core.train_ratio), or `given` when it agrees or is 0 (no ratio)."""
+    try:
+        ratio = AgentChoice.from_mapping(agent).config().runtime.train_ratio
+        return graph_replay_ratio(ratio, given)
+    except TrainRatioMismatch as err:
+        raise GraphConfigError(f"replay_server.parameters: {err}") from None
+    except (ValueError, TypeError) as err:
+        raise GraphConfigError(f"agent: {err}") from None
 
 
 def load(path: str | os.PathLike) -> dict[str, Any]:
