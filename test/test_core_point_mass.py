@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from myoe_agent.core.episode import validate
-from myoe_agent.core.train_loop import collect_episode, expert_policy
+from myoe_agent.core.local_runner import expert_episode
 from myoe_sim_bridge.envs.point_mass import PointMassEnv, PointMassExpert
 
 
@@ -13,7 +13,7 @@ def test_expert_solves_every_goal_and_episodes_match_the_format():
     expert = PointMassExpert()
     goals = set()
     for i in range(10):
-        episode = collect_episode(env, expert_policy(env, expert), seed=i)
+        episode = expert_episode(env, expert, seed=i).columns
         validate(episode, env.spec)
         assert episode["success"].any() and episode["success"][-1]
         assert len(episode["reward"]) == 51
@@ -21,11 +21,23 @@ def test_expert_solves_every_goal_and_episodes_match_the_format():
     assert len(goals) == 10  # a new goal every episode
 
 
+class RandomActions:
+    """An 'expert' that acts uniformly at random."""
+
+    def __init__(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, env) -> None:
+        pass
+
+    def act(self, obs) -> np.ndarray:
+        return self.rng.uniform(-1, 1, 2)
+
+
 def test_random_actions_rarely_succeed():
     env = PointMassEnv(seed=0)
-    rng = np.random.default_rng(0)
-    wins = [collect_episode(env, lambda obs, first: rng.uniform(-1, 1, 2))["success"].any()
-            for _ in range(40)]
+    actions = RandomActions(0)  # one stream over the 40 episodes
+    wins = [expert_episode(env, actions).end.success for _ in range(40)]
     assert np.mean(wins) < 0.4
 
 
@@ -59,7 +71,7 @@ def test_camera_shows_goal_and_point():
 
 
 def test_same_seed_same_episode():
-    a = collect_episode(PointMassEnv(), expert_policy(PointMassEnv(), PointMassExpert()), 7)
-    b = collect_episode(PointMassEnv(), expert_policy(PointMassEnv(), PointMassExpert()), 7)
+    a = expert_episode(PointMassEnv(), PointMassExpert(), 7).columns
+    b = expert_episode(PointMassEnv(), PointMassExpert(), 7).columns
     for key in a:
         np.testing.assert_array_equal(a[key], b[key])

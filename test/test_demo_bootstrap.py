@@ -11,13 +11,8 @@ from myoe_agent.core.agent import Agent
 from myoe_agent.core.config import load_config
 from myoe_agent.core.demo_mix import demo_rows, mix_demos
 from myoe_agent.core.distributions import BoundedNormal, symlog
-from myoe_agent.core.train_loop import (
-    collect_episode,
-    expert_policy,
-    in_process_replay,
-    insert_episode,
-    train_online,
-)
+from myoe_agent.core.local_runner import expert_episode
+from myoe_agent.core.train_loop import in_process_replay, insert_episode, train_online
 from myoe_lab.synthetic import random_batch
 from myoe_robot_interface.spec import RobotSpec
 from myoe_sim_bridge.envs.point_mass import PointMassEnv, PointMassExpert
@@ -34,8 +29,8 @@ class DemoTable:
         self._directory = tempfile.TemporaryDirectory(prefix="myoe-demos-")
         self.replay = in_process_replay(env.spec, self._directory.name, seed)
         for i in range(count):
-            insert_episode(self.replay, collect_episode(
-                env, expert_policy(env, PointMassExpert()), seed + i), "demos", i, True)
+            insert_episode(self.replay, expert_episode(env, PointMassExpert(), seed + i).columns,
+                           "demos", i, True)
 
     def sample(self, batch_size: int, length: int) -> dict:
         return self.replay.sample("expert", batch_size, length).sequences.columns
@@ -50,7 +45,7 @@ def demo_action_error(agent: Agent, env, episodes: int = 3) -> float:
     expert's own episodes (the acting path: posterior after each observation, then the mode)."""
     errors = []
     for i in range(episodes):
-        episode = collect_episode(env, expert_policy(env, PointMassExpert()), 100 + i)
+        episode = expert_episode(env, PointMassExpert(), 100 + i).columns
         state = None
         for t in range(len(episode["reward"]) - 1):
             obs = {k: episode[k][t][None] for k in agent.model.obs_keys}

@@ -77,7 +77,8 @@ def run_cell(s: dict[str, Any], variant: str, task: str, seed: int) -> dict[str,
 
     from myoe_agent.core.agent import Agent
     from myoe_agent.core.config import load_config
-    from myoe_agent.core.train_loop import agent_policy, collect_episode, train_online
+    from myoe_agent.core.local_runner import agent_episode
+    from myoe_agent.core.train_loop import train_online
     from myoe_lab.bc_floor import EVAL_SEED_OFFSET
     from myoe_sim_bridge.envs.registry import make_env
     from myoe_sim_bridge.experts.registry import make_expert
@@ -94,9 +95,8 @@ def run_cell(s: dict[str, Any], variant: str, task: str, seed: int) -> dict[str,
         if not config.runtime.pretrain_updates:
             return
         for i in range(s["pretrain_eval"]):  # goals the demos never used
-            episode = collect_episode(env, agent_policy(agent, "eval"),
-                                      EVAL_SEED_OFFSET + seed * 100 + i)
-            pretrain_eval.append(bool(episode["success"].any()))
+            episode = agent_episode(env, agent, "eval", EVAL_SEED_OFFSET + seed * 100 + i)
+            pretrain_eval.append(episode.end.success)
         print(f"[ablation] {variant}/{task}/seed {seed}: eval success after pretraining "
               f"{np.mean(pretrain_eval):.2f}", file=sys.stderr, flush=True)
 

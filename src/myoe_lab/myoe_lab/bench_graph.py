@@ -27,7 +27,6 @@ from pathlib import Path
 
 import numpy as np
 
-from myoe_robot_interface.env_api import observation_row
 from myoe_robot_interface.ros_domain import claim_domain_id
 
 WARMUP_TIMEOUT_S = 120.0  # a graph that has not stepped by then is stuck, not slow
@@ -35,53 +34,22 @@ WARMUP_TIMEOUT_S = 120.0  # a graph that has not stepped by then is stuck, not s
 
 def inprocess_steps_per_s(robot: str, task: str, preset: str, steps: int,
                           episode_steps: int, num_envs: int = 1) -> float:
-    """Env steps/s of one process stepping `num_envs` envs and acting on them (eval mode)."""
-    if num_envs > 1:
-        return _inprocess_batch(robot, task, preset, steps, episode_steps, num_envs)
+    """Env steps/s of one process stepping `num_envs` envs (a batch of them, one for N = 1)
+    and acting on them through the graph actor's loop (eval mode, nothing stored)."""
+    from myoe_agent.core.actor_loop import ActorSettings
     from myoe_agent.core.agent import Agent
     from myoe_agent.core.config import load_config
-    from myoe_sim_bridge.envs.registry import make_env
-
-    env = make_env(robot, task, seed=0, max_episode_steps=episode_steps)
-    agent = Agent(load_config(preset), env.spec)
-    keys = env.spec.observation_shapes()
-    done, state, obs = 0, None, env.reset(seed=0)
-    start = time.perf_counter()
-    while done < steps:
-        row = observation_row(obs)
-        batch = {k: np.asarray(row[k])[None] for k in keys}
-        batch["is_first"] = np.array([obs["is_first"]])
-        action, state = agent.act(batch, state, "eval")
-        obs = env.step(action[0])
-        done += 1
-        if obs["is_last"]:
-            obs, state = env.reset(), None
-    elapsed = time.perf_counter() - start
-    env.close()
-    return steps / elapsed
-
-
-def _inprocess_batch(robot: str, task: str, preset: str, steps: int, episode_steps: int,
-                     num_envs: int) -> float:
-    from myoe_agent.core.agent import Agent
-    from myoe_agent.core.config import load_config
+    from myoe_agent.core.local_runner import BatchRunner
     from myoe_sim_bridge.env_batch import EnvBatch
     from myoe_sim_bridge.envs.registry import make_env
 
     envs = EnvBatch([make_env(robot, task, seed=EnvBatch.env_seed(0, i, num_envs),
                               max_episode_steps=episode_steps) for i in range(num_envs)])
-    spec = envs.spec
-    agent = Agent(load_config(preset), spec)
-    keys = spec.observation_shapes()
-    done, state, obs = 0, None, envs.reset(seed=0)
+    agent = Agent(load_config(preset), envs.spec)
+    runner = BatchRunner(envs, agent, ActorSettings(mode="eval", wait_for_weights=False),
+                         seed=0)
     start = time.perf_counter()
-    while done < steps:
-        rows = [observation_row(o) for o in obs]
-        batch = {k: np.stack([np.asarray(r[k]) for r in rows]) for k in keys}
-        batch["is_first"] = np.array([o["is_first"] for o in obs])
-        actions, state = agent.act(batch, state, "eval")
-        obs, _ = envs.step([spec.clip_action(a) for a in actions])
-        done += sum(1 for o in obs if not o["is_first"])
+    done = runner.run(steps)
     elapsed = time.perf_counter() - start
     envs.close()
     return done / elapsed
@@ -196,6 +164,7 @@ def act_latency_ms(preset: str, cameras: tuple[str, ...], calls: int,
     actions: message decode plus agent.act (B = num_envs)."""
     from builtin_interfaces.msg import Time
 
+    from myoe_agent.core.actor_loop import acting_batch
     from myoe_agent.core.agent import Agent
     from myoe_agent.core.config import load_config
     from myoe_robot_interface import conversions
@@ -214,7 +183,7 @@ def act_latency_ms(preset: str, cameras: tuple[str, ...], calls: int,
     for i in range(calls + 20):
         start = time.perf_counter()
         rows = [conversions.observation_to_arrays(msg) for _ in range(num_envs)]
-        batch = {k: np.stack([r[k] for r in rows]) for k in spec.observation_shapes()}
+        batch = acting_batch(spec, rows)
         batch["is_first"] = np.full(num_envs, i == 0)
         _, state = agent.act(batch, state, "train")
         if i >= 20:

@@ -11,11 +11,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import numpy as np
-
 from myoe_agent.core import episode_io, labels
-from myoe_agent.core.episode_buffer import EpisodeBuffer
-from myoe_robot_interface.env_api import observation_row
 
 REPO_BAGS = "bags"
 
@@ -56,25 +52,16 @@ def prepare_demos(robot: str, task: str, out_dir: str | os.PathLike, count: int 
 
 def record_scripted(robot: str, task: str, out: Path, count: int, seed: int,
                     max_episode_steps: int, noise_std: float, cameras: tuple[str, ...]) -> None:
+    from myoe_agent.core.local_runner import expert_episode  # imports torch
     from myoe_sim_bridge.envs.registry import make_env
     from myoe_sim_bridge.experts.registry import make_expert
 
     env = make_env(robot, task, seed=seed, max_episode_steps=max_episode_steps,
                    cameras=cameras)
     expert = make_expert(robot, task, noise_std=noise_std, seed=seed)
-    buffer = EpisodeBuffer(env.spec)
     try:
         for index in range(count):
-            obs = env.reset(seed=seed + index)
-            expert.reset(env)
-            while True:
-                buffer.add_observation(observation_row(obs))
-                if obs["is_last"]:
-                    break
-                action = env.spec.clip_action(np.asarray(expert.act(obs), np.float32))
-                buffer.add_action(action)
-                obs = env.step(action)
-            columns, _, _ = buffer.take_chunk()
+            columns = expert_episode(env, expert, seed + index).columns  # the actor's episode
             labelled = labels.label_episode(columns, is_expert=True)
             meta = {"source": f"scripted:{robot}/{task}", "episode_index": index,
                     "robot": robot, "task": task, "is_expert": True, "seed": seed + index,

@@ -7,8 +7,9 @@ The same parts as the graph, called instead of messaged: the same demos (prepare
 shipped bags or the seeded scripted expert), the replay server's store and sampler
 (ReplayService, loading those demos as the node does), the learner's loop (LearnerLoop:
 pretraining on demo-only batches, then updates on main and positive batches), the agent built as
-the nodes build it (make_agent), the actor's eval schedule (a round of `eval_episodes`
-deterministic episodes after every `eval_interval` training episodes, on the training env), and
+the nodes build it (make_agent), the actor's own loop (core.local_runner over the ActorLoop:
+its episode buffer, drawn actions and eval schedule, a round of `eval_episodes` deterministic
+episodes after every `eval_interval` training episodes, on the training env), and
 the same results.csv and run.json (with learner_metrics.csv). What differs: acting and learning
 take turns in one thread, so the updates per training env step are the config's train ratio
 exactly (the graph's rate limiter keeps it within a tolerance) and every episode acts with the
@@ -21,6 +22,7 @@ ran which way).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import shutil
 import signal
@@ -30,8 +32,6 @@ import types
 from collections.abc import Iterator
 from pathlib import Path
 
-import numpy as np
-
 from myoe_lab.expert_demos import prepare_demos
 
 ACTOR = "in_process"
@@ -39,24 +39,22 @@ MODEL_FILE = "agent.safetensors"  # the final learner checkpoint, with keep_mode
 METRICS_EVERY = 10  # training episodes between rows of learner_metrics.csv
 
 
-def episode_msg(episode: dict, mode: str, episode_id: int, counts: dict[str, int],
-                version: int) -> types.SimpleNamespace:
+def episode_msg(end, version: int) -> types.SimpleNamespace:
     """What the actor would publish on episode_result for this episode (an EpisodeResult's
-    fields), from the episode's columns."""
-    return types.SimpleNamespace(
-        actor=ACTOR, episode_id=episode_id, mode=mode, train_episodes=counts["train_episodes"],
-        eval_episodes=counts["eval_episodes"], env_steps=counts["env_steps"],
-        episode_return=float(np.sum(episode["reward"][1:])),
-        success=bool(np.any(episode["success"])), length=len(episode["reward"]) - 1,
-        policy_version=version)
+    fields) from its core.actor_loop.EpisodeEnd; in one process the policy version is the
+    update count."""
+    return types.SimpleNamespace(**{**dataclasses.asdict(end), "actor": ACTOR,
+                                    "policy_version": version})
 
 
 def run(p) -> tuple[Path, dict]:
     """Run the protocol `p` (protocol.Protocol) here; the run directory and run.json's summary."""
     from myoe_agent.core import train_loop as tl
+    from myoe_agent.core.actor_loop import ActorSettings
     from myoe_agent.core.agent_choice import AgentChoice, make_agent
+    from myoe_agent.core.local_runner import LocalRunner
     from myoe_agent.core.metrics_log import MetricsLog
-    from myoe_lab.run_facts import PhaseClock, RunningCells, TimedEnv, machine_facts
+    from myoe_lab.run_facts import PhaseClock, RunningCells, TimedActing, TimedEnv, machine_facts
     from myoe_lab.run_record import Progress, interrupt_on_signals, write_results
     from myoe_sim_bridge.envs.registry import make_env
 
@@ -76,36 +74,30 @@ def run(p) -> tuple[Path, dict]:
                                    p.config_overrides,
                                    int(os.environ.get("OMP_NUM_THREADS", "1"))), env.spec)
     progress = Progress(p)
-    counts = {"train_episodes": 0, "eval_episodes": 0, "env_steps": 0}
     interrupted = False
     clock = PhaseClock()  # where the time goes: run.json's phases
-    train_env = TimedEnv(env, clock)
     with replay_directory(run_dir, p.keep_model) as directory, RunningCells() as cells:
         replay = tl.in_process_replay(env.spec, directory, p.seed, (str(demo_dir),))
         learner = tl.in_process_learner(agent, replay)
         learner.batches.sample = clock.timed("replay_s", learner.batches.sample)
         progress.on_round = cells.sample
         metrics = MetricsLog(run_dir, name="learner_metrics", tensorboard=False)
-        episode_id = 0
+        # the actor's loop, its eval schedule included; the policy and the simulator timed
+        # apart in training episodes, a whole evaluation episode as eval_s
+        runner = LocalRunner(TimedEnv(env, clock), TimedActing(agent, clock), ActorSettings(
+            eval_interval=p.eval_interval, eval_episodes=p.eval_episodes,
+            wait_for_weights=False), seed=p.seed, on_chunk=clock.timed(
+                "replay_s", tl.replay_sink(replay, "train")))
 
-        def one(mode: str, seed: int | None) -> None:
-            """One episode in `mode`: counted, reported, and (train) stored and paid for."""
-            nonlocal episode_id
-            if mode == "train":  # the simulator and the policy timed apart
-                policy = clock.timed("policy_s", tl.agent_policy(agent, mode))
-                episode = tl.collect_episode(train_env, policy, seed)
-            else:
-                with clock.phase("eval_s"):
-                    episode = tl.collect_episode(env, tl.agent_policy(agent, mode), seed)
-            steps = len(episode["reward"]) - 1
-            counts[f"{mode}_episodes"] += 1
-            counts["env_steps"] += steps
+        def one():
+            """One episode in the schedule's mode: counted, reported, (train) paid for."""
+            mode = runner.next_mode
+            with clock.phase("eval_s") if mode == "eval" else contextlib.nullcontext():
+                end = runner.episode().end
             if mode == "train":
-                learner.owe(steps)
-                with clock.phase("replay_s"):
-                    tl.insert_episode(replay, episode, "train", episode_id)
-            progress.on_result(episode_msg(episode, mode, episode_id, counts, agent.step))
-            episode_id += 1
+                learner.owe(end.length)
+            progress.on_result(episode_msg(end, agent.step))
+            return end
 
         def train_owed() -> None:
             with clock.phase("update_s"):
@@ -116,18 +108,15 @@ def run(p) -> tuple[Path, dict]:
             if learner.pretraining_left():
                 with clock.phase("pretrain_s"):
                     learner.pretrain_phase()
-            first_seed: int | None = p.seed  # the actor's first reset, then the env's own stream
-            while not progress.budget_spent():
+            # the first reset with the run's seed, then the env's own stream; an eval round
+            # after every eval_interval training episodes sees the updates they paid for
+            while not progress.budget_spent() or runner.next_mode == "eval":
                 train_owed()
-                one("train", first_seed)
-                first_seed = None
-                if counts["train_episodes"] % METRICS_EVERY == 0 and learner.last_metrics:
+                end = one()
+                if end.mode == "train" and end.train_episodes % METRICS_EVERY == 0 \
+                        and learner.last_metrics:
                     metrics.write(agent.step, {**learner.last_metrics,
                                                "train_env_steps": progress.train_steps})
-                if counts["train_episodes"] % p.eval_interval == 0:
-                    train_owed()  # the eval round sees the updates its episodes paid for
-                    for _ in range(p.eval_episodes):
-                        one("eval", None)
         except KeyboardInterrupt:
             interrupted = True
             print("[eval] interrupted; writing what ran", flush=True)

@@ -106,9 +106,12 @@ class PhaseClock:
             if self._open:
                 self.seconds[self._open[-1]] -= spent
 
-    def timed(self, name: str, fn: Callable) -> Callable:
-        """`fn` with its calls' time added to phase `name`."""
+    def timed(self, name: str, fn: Callable, not_within: tuple[str, ...] = ()) -> Callable:
+        """`fn` with its calls' time added to phase `name`, unless the phase open at the call
+        is one of `not_within` (which then keeps the time)."""
         def wrapper(*args, **kwargs):
+            if self._open and self._open[-1] in not_within:
+                return fn(*args, **kwargs)
             with self.phase(name):
                 return fn(*args, **kwargs)
         return wrapper
@@ -122,12 +125,25 @@ class PhaseClock:
 
 class TimedEnv:
     """An env whose reset and step calls count as phase `name` of `clock` (the simulator's
-    share of the env steps; the policy is timed apart)."""
+    share of the training env steps; the policy is timed apart), except inside an evaluation
+    episode (eval_s keeps the whole episode)."""
 
     def __init__(self, env, clock: PhaseClock, name: str = "env_s") -> None:
         self._env, self.spec = env, env.spec
-        self.reset = clock.timed(name, env.reset)
-        self.step = clock.timed(name, env.step)
+        self.reset = clock.timed(name, env.reset, not_within=("eval_s",))
+        self.step = clock.timed(name, env.step, not_within=("eval_s",))
 
     def __getattr__(self, item):
         return getattr(self._env, item)
+
+
+class TimedActing:
+    """An agent whose act_drawn calls count as phase `name` of `clock` (the policy's share of
+    the training env steps), except inside an evaluation episode."""
+
+    def __init__(self, agent, clock: PhaseClock, name: str = "policy_s") -> None:
+        self._agent = agent
+        self.act_drawn = clock.timed(name, agent.act_drawn, not_within=("eval_s",))
+
+    def __getattr__(self, item):
+        return getattr(self._agent, item)

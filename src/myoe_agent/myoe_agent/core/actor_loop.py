@@ -133,6 +133,15 @@ class StepOut:
     ended: EpisodeEnd | None = None
 
 
+def acting_batch(spec: RobotSpec, rows: Sequence[Mapping[str, np.ndarray]]
+                 ) -> dict[str, np.ndarray]:
+    """The agent's input (Agent.act / act_drawn) for one observation row per env: each
+    observation column of the spec stacked over the rows, and is_first."""
+    batch = {k: np.stack([np.asarray(r[k]) for r in rows]) for k in spec.observation_shapes()}
+    batch["is_first"] = np.array([bool(r["is_first"]) for r in rows])
+    return batch
+
+
 class ActorLoop:
     """One actor's state for one robot; see the module docstring."""
 
@@ -230,9 +239,7 @@ class ActorLoop:
         if row["is_last"]:
             return self._finish_episode(slot)
         self.weights.apply()
-        batch = {k: np.asarray(v)[None] for k, v in row.items()
-                 if k in self.spec.observation_shapes()}
-        batch["is_first"] = np.array([bool(row["is_first"])])
+        batch = acting_batch(self.spec, [row])
         action, drawn, self.state = self.agent.act_drawn(batch, self.state, slot.mode)
         slot.buffer.add_action(drawn[0])  # the episode keeps the action as drawn
         return StepOut(action=action[0], chunks=self._ready_chunks(slot))
@@ -262,9 +269,7 @@ class ActorLoop:
             if not again and not self._add(slot, row, episode_id, step):
                 return None
         self.weights.apply()
-        batch = {k: np.stack([np.asarray(r[k]) for r in rows])
-                 for k in self.spec.observation_shapes()}
-        batch["is_first"] = np.array([bool(r["is_first"]) for r in rows])
+        batch = acting_batch(self.spec, rows)
         actions, drawn = self._act_rows(batch, first, count, [s.mode for s in slots])
         out = BatchOut(actions=actions)
         for slot, row, row_drawn, again in zip(slots, rows, drawn, repeat):

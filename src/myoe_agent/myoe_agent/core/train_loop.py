@@ -7,7 +7,8 @@ every episode goes to the main table, successful and expert ones also to the pos
 batches are fixed-length sequences within episodes as the replay server samples them, and each
 train step is one update on a main batch with its demo sequences (plus one on a positive batch
 when the config asks for it). The loop keeps the updates per env step of the config's train
-ratio exactly (LearnerLoop.owe / train_owed), whatever the machine's speed.
+ratio exactly (LearnerLoop.owe / train_owed), whatever the machine's speed. Its episodes are
+the actor's (core.local_runner: the ActorLoop the actor node runs, with its eval schedule).
 """
 
 from __future__ import annotations
@@ -21,14 +22,16 @@ from collections.abc import Callable
 
 import numpy as np
 
+from myoe_agent.core.actor_loop import ActorSettings, ChunkOut
 from myoe_agent.core.agent import Agent
-from myoe_agent.core.episode import Episode, column_dtype
+from myoe_agent.core.episode import Episode
 from myoe_agent.core.learner_loop import LearnerLoop, LearnerSettings
+from myoe_agent.core.local_runner import LocalRunner, expert_episode
 from myoe_agent.core.replay.chunks import Chunk
 from myoe_agent.core.replay.server import ReplayConfig, ReplayService
 from myoe_agent.core.update_batches import service_sample
 from myoe_robot_interface.env_api import Expert, SimEnv
-from myoe_robot_interface.spec import IMAGE_PREFIX, RobotSpec
+from myoe_robot_interface.spec import RobotSpec
 
 LOG = logging.getLogger(__name__)
 
@@ -66,58 +69,14 @@ class LoopResult:
         return float(np.mean(tail)) if tail else 0.0
 
 
-def collect_episode(env: SimEnv, act: Callable[[dict, bool], np.ndarray],
-                    seed: int | None = None) -> Episode:
-    """Run one episode; `act(obs, is_first)` gives the action as the policy drew it: the env
-    steps with it clipped to the spec's bounds, the episode keeps it as drawn (as the actor's
-    episodes do, core.actor_loop)."""
-    spec = env.spec
-    rows: list[dict[str, np.ndarray]] = []
-    obs = env.reset(seed)
-    while True:
-        row = {"reward": obs["reward"], "success": obs["success"], "is_first": obs["is_first"],
-               "is_last": obs["is_last"], "is_terminal": obs["is_terminal"]}
-        if spec.state_dim:
-            row["state"] = obs["state"]
-        if spec.goal_dim:
-            row["goal"] = obs["goal"]
-        for cam in spec.camera_names:
-            row[IMAGE_PREFIX + cam] = obs["images"][cam]
-        drawn = np.zeros(spec.action_dim, np.float32)
-        if not obs["is_last"]:
-            drawn = np.asarray(act(obs, bool(obs["is_first"])), np.float32)
-        row["action"] = drawn
-        rows.append(row)
-        if obs["is_last"]:
-            break
-        obs = env.step(spec.clip_action(drawn))
-    return {k: np.asarray([r[k] for r in rows]).astype(column_dtype(k)) for k in rows[0]}
-
-
-def agent_policy(agent: Agent, mode: str) -> Callable[[dict, bool], np.ndarray]:
-    """act(obs, is_first) for one environment, keeping the agent's recurrent state: the
-    action as drawn (core.agent act_drawn)."""
-    state = {"s": None}
-    keys = agent.model.obs_keys
-
-    def act(obs: dict, is_first: bool) -> np.ndarray:
-        batch = {}
-        for key in keys:
-            value = obs["images"][key[len(IMAGE_PREFIX):]] if key.startswith(IMAGE_PREFIX) \
-                else obs[key]
-            batch[key] = np.asarray(value)[None]
-        batch["is_first"] = np.array([is_first])
-        _, drawn, state["s"] = agent.act_drawn(batch, state["s"], mode)
-        return drawn[0]
-    return act
-
-
-def expert_policy(env: SimEnv, expert: Expert) -> Callable[[dict, bool], np.ndarray]:
-    def act(obs: dict, is_first: bool) -> np.ndarray:
-        if is_first:
-            expert.reset(env)
-        return env.spec.clip_action(expert.act(obs))  # a demo keeps what the robot received
-    return act
+def replay_sink(replay: ReplayService, source: str) -> Callable[[ChunkOut], None]:
+    """A LocalRunner's on_chunk: each chunk stored in `replay` as the actor node sends it."""
+    def insert(chunk: ChunkOut) -> None:
+        result = replay.insert(Chunk(chunk.columns, source, chunk.episode_id, chunk.index,
+                                     chunk.final, mode=chunk.mode))
+        if not result.accepted:
+            raise RuntimeError(result.message)
+    return insert
 
 
 def in_process_learner(agent: Agent, replay: ReplayService,
@@ -146,8 +105,8 @@ def train_online(agent: Agent, env: SimEnv, expert: Expert, *, env_steps: int = 
     with tempfile.TemporaryDirectory(prefix="myoe-replay-") as directory:
         replay = in_process_replay(env.spec, directory, seed)
         for i in range(demos):
-            insert_episode(replay, collect_episode(env, expert_policy(env, expert), seed + i),
-                           "demos", i, is_expert=True)
+            insert_episode(replay, expert_episode(env, expert, seed + i).columns, "demos", i,
+                           is_expert=True)
         pretrain = agent.config.runtime.pretrain_updates if pretrain is None else pretrain
         first, start = agent.step, time.monotonic()
         learner = in_process_learner(agent, replay, first + (pretrain if demos else 0))
@@ -156,25 +115,28 @@ def train_online(agent: Agent, env: SimEnv, expert: Expert, *, env_steps: int = 
         if after_pretrain is not None:
             after_pretrain()
         result = LoopResult([], [], 0, 0, 0.0, {})
-        for episode_index in range(max_episodes):
-            if result.env_steps >= env_steps:
-                break
-            learner.train_owed()
-            episode = collect_episode(env, agent_policy(agent, "train"))
-            result.env_steps += len(episode["reward"]) - 1
-            learner.owe(len(episode["reward"]) - 1)
-            insert_episode(replay, episode, "train", episode_index)
-            result.train_success.append(bool(episode["success"].any()))
-            if (episode_index + 1) % eval_every == 0:
-                evaluation = collect_episode(env, agent_policy(agent, "eval"))
-                result.eval_success.append(bool(evaluation["success"].any()))
+        # the actor's schedule: one evaluation episode after every `eval_every` training ones
+        runner = LocalRunner(env, agent, ActorSettings(eval_interval=eval_every, eval_episodes=1,
+                                                       wait_for_weights=False),
+                             on_chunk=replay_sink(replay, "train"))
+        while len(result.train_success) < max_episodes:
+            if runner.next_mode == "train":
+                if result.env_steps >= env_steps:
+                    break
+                learner.train_owed()
+            end = runner.episode().end
+            if end.mode == "eval":
+                result.eval_success.append(end.success)
+                continue
+            result.env_steps += end.length
+            learner.owe(end.length)
+            result.train_success.append(end.success)
             if progress:
                 _report(result, agent.step - first, result.env_steps, time.monotonic() - start,
                         env_steps)
         learner.train_owed()  # the last episode's updates too: pretrain + env steps / per_update
     for _ in range(final_eval):
-        evaluation = collect_episode(env, agent_policy(agent, "eval"))
-        result.eval_success.append(bool(evaluation["success"].any()))
+        result.eval_success.append(runner.episode(mode="eval").end.success)
     result.updates, result.last_metrics = agent.step - first, learner.last_metrics
     result.seconds = time.monotonic() - start
     return result
