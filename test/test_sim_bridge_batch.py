@@ -50,6 +50,23 @@ def test_each_env_has_its_own_ids_goals_and_restarts_on_its_own():
     again.close()
 
 
+def test_without_auto_restart_an_ended_env_waits_for_the_reset():
+    """The bridge of one env (a hardware driver's behaviour): after the last observation the
+    env is not restarted by the next step; stepping it is refused until a reset."""
+    batch = pointmass_batch(1, 2)
+    batch.auto_restart = False
+    batch.reset(seed=1)
+    zero = [np.zeros(batch.spec.action_dim, np.float32)]
+    batch.step(zero)
+    obs, finished = batch.step(zero)
+    assert obs[0]["is_last"] and batch.waiting(0) and [f.steps for f in finished] == [2]
+    with pytest.raises(ValueError, match="env 0's episode has ended: it waits for a reset"):
+        batch.step(zero)
+    assert batch.keys == [(1, 2)]
+    assert batch.reset()[0]["is_first"] and batch.keys == [(2, 0)] and not batch.waiting(0)
+    batch.close()
+
+
 def overrides(**values):
     return [Parameter(name, value=value) for name, value in values.items()]
 
@@ -68,7 +85,7 @@ def test_a_batched_bridge_steps_its_envs_in_lockstep_over_dds(ros):
     pub = client.create_publisher(ActionBatch, "action_batch", qos.STEPS)
     spec_answer = ros.call(client.create_client(GetSpec, "get_spec"), GetSpec.Request())
     assert spec_answer.num_envs == 2 and spec_answer.spec.robot == "pointmass"
-    ros.spin_until(lambda: bridge.batch_topics.pub.get_subscription_count() > 0
+    ros.spin_until(lambda: bridge.topics.pub.get_subscription_count() > 0
                    and pub.get_subscription_count() > 0, 10, "matching")
     answer = ros.call(client.create_client(Reset, "reset"), Reset.Request(seed=0))
     assert answer.success and answer.observation.is_first
@@ -113,7 +130,7 @@ def test_a_bridge_in_groups_steps_each_group_on_its_own_actions(ros):
     batches: list[ObservationBatch] = []
     client.create_subscription(ObservationBatch, "observation_batch", batches.append, qos.STEPS)
     pub = client.create_publisher(ActionBatch, "action_batch", qos.STEPS)
-    ros.spin_until(lambda: bridge.batch_topics.pub.get_subscription_count() > 0
+    ros.spin_until(lambda: bridge.topics.pub.get_subscription_count() > 0
                    and pub.get_subscription_count() > 0, 10, "matching")
     assert ros.call(client.create_client(Reset, "reset"), Reset.Request(seed=0)).success
     ros.spin_until(lambda: len(batches) >= 2, 10, "a batch per group")

@@ -67,7 +67,7 @@ def test_lockstep_with_spec_joint_states_and_images(ros):
     assert (spec.robot, spec.task, spec.state_dim, spec.action_dim) == \
         ("metaworld", "button-press-v3", 39, 4)
     assert spec.camera_names == ("corner2",) and spec.control_rate_hz == 0.0
-    ros.spin_until(lambda: bridge.pub_obs.get_subscription_count() > 0, 10, "matching")
+    ros.spin_until(lambda: bridge.topics.pub.get_subscription_count() > 0, 10, "matching")
 
     first = client.reset(seed=3)
     assert (first.step, first.is_first, first.is_last) == (0, True, False)
@@ -91,7 +91,7 @@ def test_lockstep_with_spec_joint_states_and_images(ros):
 def test_bad_and_stale_actions_are_counted_and_change_nothing(ros):
     bridge = start_bridge(ros)
     client = Client(ros)
-    ros.spin_until(lambda: bridge.pub_obs.get_subscription_count() > 0, 10, "matching")
+    ros.spin_until(lambda: bridge.topics.pub.get_subscription_count() > 0, 10, "matching")
     first = client.reset()
     episode = first.episode_id
     client.act([0.0, 0.0, 0.0], episode, 0)                      # wrong size
@@ -100,7 +100,7 @@ def test_bad_and_stale_actions_are_counted_and_change_nothing(ros):
     client.act([0.0, 0.0, 0.0, 0.0], episode + 7, 0)             # stale episode
     ros.spin_until(lambda: client.stats()["stale_actions"] == 2, 10, "the stale count")
     stats = client.stats()
-    assert stats["rejected_actions"] == 2 and stats["steps"] == 0 and bridge.step == 0
+    assert stats["rejected_actions"] == 2 and stats["steps"] == 0 and bridge.batch.steps[0] == 0
     client.act([5.0, -5.0, 0.0, 0.0], episode, 0)  # out of bounds: clipped, applied
     obs = client.wait_for(2)
     assert (obs.episode_id, obs.step) == (episode, 1)
@@ -109,7 +109,7 @@ def test_bad_and_stale_actions_are_counted_and_change_nothing(ros):
 def test_episode_end_waits_for_reset_and_reset_mid_episode_ends_it(ros):
     bridge = start_bridge(ros, max_episode_steps=2)
     client = Client(ros)
-    ros.spin_until(lambda: bridge.pub_obs.get_subscription_count() > 0, 10, "matching")
+    ros.spin_until(lambda: bridge.topics.pub.get_subscription_count() > 0, 10, "matching")
     first = client.reset()
     for step in range(2):
         client.act([0, 0, 0, 0], first.episode_id, step)
@@ -156,7 +156,7 @@ def test_scripted_expert_refuses_another_robot(ros):
 def test_scripted_expert_ignores_an_episode_it_did_not_start(ros):
     bridge = start_bridge(ros, max_episode_steps=100)
     client = Client(ros)
-    ros.spin_until(lambda: bridge.pub_obs.get_subscription_count() > 0, 10, "matching")
+    ros.spin_until(lambda: bridge.topics.pub.get_subscription_count() > 0, 10, "matching")
     first = client.reset()
     client.act([0, 0, 0, 0], first.episode_id, 0)
     client.wait_for(2)  # someone else's episode is under way ...

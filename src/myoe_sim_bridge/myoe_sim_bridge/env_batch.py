@@ -8,7 +8,9 @@ seed for N = 1); `step(actions)` applies one action per env, except to an env wh
 observation ended its episode: that env starts its next episode on its own (its random stream
 goes on) while the others step, so the batch never waits for an episode to end.
 `step(actions, first)` steps only the envs first .. first + len(actions) - 1 (a group of a
-bridge that steps in groups).
+bridge that steps in groups). With `auto_restart` False (the bridge of one env, as a hardware
+driver behaves) an env whose episode has ended waits for the next `reset` instead
+(`waiting(i)`), and stepping it is an error.
 """
 
 from __future__ import annotations
@@ -36,10 +38,11 @@ class EnvBatch:
     """See the module docstring. `keys` are the (episode_id, step) of each env's current
     observation, which the actions must answer."""
 
-    def __init__(self, envs: Sequence[SimEnv]) -> None:
+    def __init__(self, envs: Sequence[SimEnv], auto_restart: bool = True) -> None:
         if not envs:
             raise ValueError("an env batch needs at least one env")
         self.envs = list(envs)
+        self.auto_restart = auto_restart
         self.spec = self.envs[0].spec
         n = len(self.envs)
         self.episode_ids, self.steps = [0] * n, [0] * n
@@ -58,6 +61,10 @@ class EnvBatch:
     @property
     def keys(self) -> list[tuple[int, int]]:
         return list(zip(self.episode_ids, self.steps))
+
+    def waiting(self, i: int) -> bool:
+        """Env i's episode has ended and, without auto_restart, it waits for a reset."""
+        return not self.auto_restart and bool(self.last[i]["is_last"])
 
     def interrupt(self) -> tuple[list[Obs], list[Finished]]:
         """End every running episode at its current step (before a reset in the middle): the
@@ -95,6 +102,9 @@ class EnvBatch:
         elif first < 0 or len(actions) == 0 or first + len(actions) > len(self.envs):
             raise ValueError(f"{len(actions)} actions from env {first} for {len(self.envs)} "
                              f"envs")
+        ended = [i for i in range(first, first + len(actions)) if self.waiting(i)]
+        if ended:
+            raise ValueError(f"env {ended[0]}'s episode has ended: it waits for a reset")
         out, finished = [], []
         for i, action in enumerate(actions, first):
             env = self.envs[i]
