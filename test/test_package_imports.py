@@ -54,7 +54,9 @@ class _Imports(ast.NodeVisitor):
     def __init__(self, module: str, is_package: bool) -> None:
         self.base = module.split(".") if is_package else module.split(".")[:-1]
         self.found: list[tuple[str, int, bool]] = []
+        self.type_only: set[int] = set()  # lines of imports under `if TYPE_CHECKING:`
         self.depth = 0
+        self.typing = False
 
     def visit_FunctionDef(self, node: ast.AST) -> None:
         self.depth += 1
@@ -66,16 +68,22 @@ class _Imports(ast.NodeVisitor):
     def visit_If(self, node: ast.If) -> None:
         if "TYPE_CHECKING" in ast.unparse(node.test):
             self.depth += 1
+            self.typing = True
             self.generic_visit(node)
+            self.typing = False
             self.depth -= 1
         else:
             self.generic_visit(node)
 
     def visit_Import(self, node: ast.Import) -> None:
+        if self.typing:
+            self.type_only.add(node.lineno)
         for alias in node.names:
             self.found.append((alias.name, node.lineno, self.depth == 0))
 
     def visit_ImportFrom(self, node: ast.ImportFrom) -> None:
+        if self.typing:
+            self.type_only.add(node.lineno)
         if node.level:
             stem = self.base[:len(self.base) - node.level + 1]
             base = ".".join(stem + ([node.module] if node.module else []))
@@ -87,11 +95,22 @@ class _Imports(ast.NodeVisitor):
 
 
 @cache
-def imports(module: str) -> tuple[tuple[str, int, bool], ...]:
+def _visited(module: str) -> _Imports:
     path = modules()[module]
     visitor = _Imports(module, path.name == "__init__.py")
     visitor.visit(ast.parse(path.read_text(), str(path)))
-    return tuple(visitor.found)
+    return visitor
+
+
+def imports(module: str) -> tuple[tuple[str, int, bool], ...]:
+    return tuple(_visited(module).found)
+
+
+def runtime_imports(module: str) -> list[str]:
+    """The names `module` imports when it runs, eagerly or inside a function: all but those
+    under `if TYPE_CHECKING:`, which never run."""
+    type_only = _visited(module).type_only
+    return [name for name, line, _ in imports(module) if line not in type_only]
 
 
 def package_modules(package: str) -> list[str]:
@@ -176,8 +195,9 @@ def test_no_import_cycle_between_the_projects_packages():
 
 def module_edges() -> dict[str, set[str]]:
     """Module -> the project modules it imports, eagerly or inside a function (a deferred
-    import still ties the two into one unit: neither can be read, changed or moved alone)."""
-    return {module: {as_module(name) for name, _, _ in imports(module)
+    import still ties the two into one unit: neither can be read, changed or moved alone);
+    imports for type annotations only do not count."""
+    return {module: {as_module(name) for name in runtime_imports(module)
                      if as_module(name) in modules() and as_module(name) != module}
             for module in modules()}
 
@@ -229,3 +249,6 @@ def test_the_checks_see_what_they_look_for():
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) == []
     assert "myoe_lab.run_record" in module_edges()["myoe_lab.in_process_run"]
+    assert "myoe_agent.core.config" not in module_edges()["myoe_agent.core.config_checks"]
+    assert "myoe_agent.core.config" in {as_module(n) for n, _, _ in
+                                        imports("myoe_agent.core.config_checks")}

@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from myoe_agent.core.config import load_config
-from myoe_lab import evaluate, sweep
+from myoe_lab import evaluate, sweep, sweep_grid
 from myoe_lab.cell_lock import CellLock
 from myoe_lab.grid_yaml import load_grid_yaml
 
@@ -43,7 +43,7 @@ class FakeEvaluate:
 
 
 def test_grid_cells_labels_and_directories(tmp_path):
-    grid = sweep.grid_from_dict(GRID)
+    grid = sweep_grid.grid_from_dict(GRID)
     cells = grid.cells()
     assert len(cells) == 2 * 2 * 2
     noisy = [c for c in cells if c.demo_noise]
@@ -51,7 +51,7 @@ def test_grid_cells_labels_and_directories(tmp_path):
     p = grid.protocol_for(noisy[0], tmp_path)
     assert (p.task, p.demo_noise, p.preset, p.env_steps, p.minutes) == (
         "reach-v3", 0.3, "tiny", 3000, 2.0)
-    assert p.last_n == sweep.DEFAULT_PROTOCOL["last_n"]  # the CPU-sized default
+    assert p.last_n == sweep_grid.DEFAULT_PROTOCOL["last_n"]  # the CPU-sized default
     assert Path(p.run_dir) == tmp_path / "reach-v3+noise0.3" / "myoe" / "seed0"
 
 
@@ -67,11 +67,11 @@ def test_grid_cells_labels_and_directories(tmp_path):
 ])
 def test_bad_grids_say_what_is_wrong(change, message):
     with pytest.raises(ValueError, match=message):
-        sweep.grid_from_dict({**GRID, **change})
+        sweep_grid.grid_from_dict({**GRID, **change})
 
 
 def test_evaluate_command_line_gives_back_the_same_protocol(tmp_path):
-    grid = sweep.grid_from_dict({**GRID, "protocol": {**GRID["protocol"],
+    grid = sweep_grid.grid_from_dict({**GRID, "protocol": {**GRID["protocol"],
                                                       "cameras": ["corner2"]}})
     protocol = grid.protocol_for(grid.cells()[-1], tmp_path)
     argv = sweep.evaluate_argv(protocol)
@@ -83,14 +83,14 @@ def test_evaluate_command_line_gives_back_the_same_protocol(tmp_path):
 
 def test_config_overrides_may_be_a_mapping(tmp_path):
     overrides = {"runtime.pretrain_updates": 1200, "ssm.preference_core": "separate"}
-    grid = sweep.grid_from_dict({**GRID, "protocol": {**GRID["protocol"],
+    grid = sweep_grid.grid_from_dict({**GRID, "protocol": {**GRID["protocol"],
                                                       "config_overrides": overrides}})
     protocol = grid.protocol_for(grid.cells()[0], tmp_path)
     assert json.loads(protocol.config_overrides) == overrides
 
 
 def test_resume_skips_done_cells_and_reruns_bad_ones(tmp_path):
-    grid = sweep.grid_from_dict(GRID)
+    grid = sweep_grid.grid_from_dict(GRID)
     fake = FakeEvaluate(fail={("reach-v3", 1)})
     counts = sweep.run_sweep(grid, tmp_path, runner=fake)
     assert counts == {"done": 0, "ran": 8, "failed": 2, "busy": 0}
@@ -107,7 +107,7 @@ def test_resume_skips_done_cells_and_reruns_bad_ones(tmp_path):
 
 
 def test_a_cell_another_sweep_runs_is_left_alone(tmp_path):
-    grid = sweep.grid_from_dict(GRID)
+    grid = sweep_grid.grid_from_dict(GRID)
     cell = grid.cells()[0]
     protocol = grid.protocol_for(cell, tmp_path)
     Path(protocol.run_dir).mkdir(parents=True)  # that sweep's run, not finished yet
@@ -127,7 +127,7 @@ def test_a_cell_another_sweep_runs_is_left_alone(tmp_path):
 
 
 def test_interrupted_run_is_not_done_and_other_settings_are_refused(tmp_path):
-    grid = sweep.grid_from_dict(GRID)
+    grid = sweep_grid.grid_from_dict(GRID)
     sweep.run_sweep(grid, tmp_path, runner=FakeEvaluate())
     protocol = grid.protocol_for(grid.cells()[0], tmp_path)
     path = Path(protocol.run_dir) / "run.json"
@@ -145,8 +145,8 @@ def test_interrupted_run_is_not_done_and_other_settings_are_refused(tmp_path):
 
 
 def test_dry_run_lists_cells_and_estimates_time(tmp_path):
-    grid = sweep.grid_from_dict({**GRID, "agents": ["myoe", "laifo"]})
-    sweep.run_sweep(sweep.grid_from_dict({**GRID, "agents": ["myoe"]}), tmp_path,
+    grid = sweep_grid.grid_from_dict({**GRID, "agents": ["myoe", "laifo"]})
+    sweep.run_sweep(sweep_grid.grid_from_dict({**GRID, "agents": ["myoe"]}), tmp_path,
                     runner=FakeEvaluate())
     # the finished fake runs: 3000 steps in 120 s minus start-up, for myoe only
     rates = sweep.measured_rates(tmp_path)
@@ -200,7 +200,7 @@ def test_tasks_on_the_command_line_take_row_labels(tmp_path):
 
 def test_shipped_metaworld_grid():
     path = Path(__file__).parents[1] / "src/myoe_lab/config/sweep_metaworld.yaml"
-    grid = sweep.grid_from_dict(yaml.safe_load(path.read_text()))
+    grid = sweep_grid.grid_from_dict(yaml.safe_load(path.read_text()))
     assert len({task for task, _ in grid.tasks}) >= 6
     assert sum(noise > 0 for _, noise in grid.tasks) >= 2
     assert {"myoe", "dreamer_bc", "mbc", "ppo_bc"} <= set(grid.agents)
@@ -222,7 +222,7 @@ time.sleep(60)
 
 
 def test_sigterm_to_the_sweep_lets_the_running_cell_write_its_results(tmp_path):
-    grid = sweep.grid_from_dict(GRID)
+    grid = sweep_grid.grid_from_dict(GRID)
     protocol = grid.protocol_for(grid.cells()[0], tmp_path)
     lines = []
 
@@ -248,8 +248,8 @@ def test_a_variant_grid_states_only_what_it_changes_on_its_base(tmp_path):
     (tmp_path / "variant.yaml").write_text(yaml.safe_dump(
         {"base": "base.yaml", "name": "variant", "agents": ["mbc"],
          "protocol": {"minutes": 9.0, "config_overrides": {"c.d": 3, "e.f": 4}}}))
-    data = load_grid_yaml(tmp_path / "variant.yaml", sweep.resolve_config)
-    grid = sweep.grid_from_dict(data)
+    data = load_grid_yaml(tmp_path / "variant.yaml", sweep_grid.resolve_config)
+    grid = sweep_grid.grid_from_dict(data)
     assert grid.name == "variant" and grid.agents == ["mbc"]           # replaced
     assert grid.seeds == GRID["seeds"] and len(grid.tasks) == len(GRID["tasks"])  # inherited
     assert grid.protocol["minutes"] == 9.0
@@ -257,15 +257,15 @@ def test_a_variant_grid_states_only_what_it_changes_on_its_base(tmp_path):
     assert grid.protocol["config_overrides"] == {"a.b": 1, "c.d": 3, "e.f": 4}
     (tmp_path / "base.yaml").write_text(yaml.safe_dump({"base": "variant.yaml", **GRID}))
     with pytest.raises(ValueError, match="cycle"):
-        load_grid_yaml(tmp_path / "variant.yaml", sweep.resolve_config)
+        load_grid_yaml(tmp_path / "variant.yaml", sweep_grid.resolve_config)
 
 
 def test_shipped_selfimit_grid_is_the_100k_grid_with_the_positive_mask():
     config = Path(__file__).parents[1] / "src/myoe_lab/config"
     table_yaml = (config / "sweep_metaworld_100k.yaml").read_text()
-    table = sweep.grid_from_dict(yaml.safe_load(table_yaml))
-    variant = sweep.grid_from_dict(
-        load_grid_yaml(config / "sweep_metaworld_100k_selfimit.yaml", sweep.resolve_config))
+    table = sweep_grid.grid_from_dict(yaml.safe_load(table_yaml))
+    variant = sweep_grid.grid_from_dict(
+        load_grid_yaml(config / "sweep_metaworld_100k_selfimit.yaml", sweep_grid.resolve_config))
     assert variant.tasks == table.tasks and variant.seeds == table.seeds
     overrides = dict(variant.protocol["config_overrides"])
     assert overrides.pop("behaviour.expert_mask") == "positive"
@@ -283,10 +283,10 @@ def test_shipped_selfimit_grid_is_the_100k_grid_with_the_positive_mask():
 def test_shipped_100k_variants_add_one_option_to_their_base_grid(name, base, option, value,
                                                                  agents):
     config = Path(__file__).parents[1] / "src/myoe_lab/config"
-    parent = sweep.grid_from_dict(load_grid_yaml(
-        config / f"sweep_metaworld_100k_{base}.yaml", sweep.resolve_config))
-    variant = sweep.grid_from_dict(load_grid_yaml(
-        config / f"sweep_metaworld_100k_{name}.yaml", sweep.resolve_config))
+    parent = sweep_grid.grid_from_dict(load_grid_yaml(
+        config / f"sweep_metaworld_100k_{base}.yaml", sweep_grid.resolve_config))
+    variant = sweep_grid.grid_from_dict(load_grid_yaml(
+        config / f"sweep_metaworld_100k_{name}.yaml", sweep_grid.resolve_config))
     assert variant.tasks == parent.tasks and variant.seeds == parent.seeds
     assert list(variant.agents) == agents
     overrides = dict(variant.protocol["config_overrides"])

@@ -50,7 +50,7 @@ FIELDS = ("variant", "agent", "task", "seed", "env_steps", "updates", "pretrain_
 def load_settings(path: str) -> dict[str, Any]:
     import yaml
 
-    from myoe_lab.sweep import resolve_config
+    from myoe_lab.sweep_grid import resolve_config
 
     data = yaml.safe_load(Path(resolve_config(path)).read_text()) or {}
     defaults = {"recipe": "paper", "preset": "cpu", "robot": "metaworld", "tasks": [],

@@ -34,7 +34,7 @@ def merge_grid(base: dict[str, Any], variant: dict[str, Any]) -> dict[str, Any]:
 def load_grid_yaml(path: Path, resolve: Callable[[str], Path],
                    _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
     """The mapping of the grid YAML at `path`, its `base:` chain resolved. `resolve` finds a
-    base not beside the file (sweep.resolve_config: a path or a name in myoe_lab/config)."""
+    base not beside the file (sweep_grid.resolve_config: a path or a name in myoe_lab/config)."""
     path = Path(path).resolve()
     if path in _seen:
         chain = " -> ".join(p.name for p in (*_seen, path))

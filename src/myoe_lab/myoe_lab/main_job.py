@@ -32,7 +32,7 @@ from pathlib import Path
 from myoe_agent.core.metrics_log import format_duration
 from myoe_lab import episode_log, evaluate
 from myoe_lab.report import bc_floor_cells
-from myoe_lab.sweep import task_label
+from myoe_lab.sweep_grid import task_label
 
 MAIN_TASK = "handle-pull-v3"
 # what the main job runs a task with unless --config-overrides says otherwise (issue 13)

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from myoe_lab import episode_log
-from myoe_lab.sweep import task_label
+from myoe_lab.sweep_grid import task_label
 
 BENCHMARKS = {"metaworld": "Meta-World", "robosuite": "robosuite", "kitchen": "Franka Kitchen",
               "pointmass": "Point mass"}

@@ -2,11 +2,13 @@
 limiter and a directory that keeps every acknowledged episode (no ROS here).
 
 server.ReplayService is what the replay_server node wraps; the other modules are its parts:
-chunks (incoming chunk checks and buffers), table + columns (storage in memory), sampler,
+config (its settings), chunks (incoming chunk checks and buffers), table + columns (storage in
+memory), sampler,
 rate_limiter, storage (the directory), demos (expert episode files), errors.
 """
 
 from myoe_agent.core.replay.chunks import Chunk
+from myoe_agent.core.replay.config import ReplayConfig
 from myoe_agent.core.replay.errors import (
     ChunkError,
     CorruptFileError,
@@ -17,7 +19,6 @@ from myoe_agent.core.replay.errors import (
 from myoe_agent.core.replay.server import (
     STAT_KEYS,
     InsertResult,
-    ReplayConfig,
     ReplayService,
     SampleResult,
 )

@@ -41,18 +41,17 @@ from typing import Any
 
 import numpy as np
 
-from myoe_agent.core.config import RuntimeConfig
 from myoe_agent.core.episode import Episode, EpisodeError, column_dtype, column_shapes, validate
-from myoe_agent.core.labels import LabelConfig, is_positive, label_episode
+from myoe_agent.core.labels import is_positive, label_episode
 from myoe_agent.core.replay.chunks import Chunk, ChunkAssembler, validate_chunk
 from myoe_agent.core.replay.columns import Layout, row_bytes
+from myoe_agent.core.replay.config import ReplayConfig
 from myoe_agent.core.replay.demos import demo_files, load_demo
 from myoe_agent.core.replay.errors import ChunkError, StorageError
 from myoe_agent.core.replay.rate_limiter import SampleToInsertRatio
 from myoe_agent.core.replay.sampler import Sequences, sample_sequences
 from myoe_agent.core.replay.storage import ReplayStorage, pending_name
 from myoe_agent.core.replay.table import Table
-from myoe_agent.core.settings import setting
 from myoe_robot_interface.spec import RobotSpec
 
 TABLES = ("main", "positive")
@@ -69,35 +68,6 @@ STAT_KEYS = (
     "abandoned_episodes", "duplicate_episode_ids", "evicted_episodes",
     "positive_evicted_episodes", "corrupt_files", "bytes_on_disk", "memory_bytes",
     "rate_allowance", "samples_per_insert", "insert_waits")
-
-
-@dataclasses.dataclass(frozen=True)
-class ReplayConfig:
-    """Replay settings (reference: 5e5-step replay, uniform sampling, train ratio 32)."""
-
-    capacity: int = setting(500_000, "main table capacity in steps (FIFO eviction of whole "
-                            "episodes)", low=1)
-    positive_capacity: int = setting(500_000, "positive table capacity in steps (experts kept "
-                                     "on top)", low=1)
-    # the agent config's by default: one train ratio (core.train_ratio)
-    samples_per_insert: float = setting(RuntimeConfig.train_ratio, "train ratio: sampled "
-                                        "steps per inserted step, the agent's "
-                                        "runtime.train_ratio (0: no limit)", low=0.0)
-    min_size_to_sample: int = setting(64, "main-table steps before any sampling", low=1)
-    error_buffer: float = setting(4096.0, "steps the learner may run ahead of the ratio",
-                                  low=0.0)
-    max_sample_wait_s: float = setting(10.0, "cap on the wait of a sample or may_insert "
-                                       "request", low=0.0)
-    max_batch_steps: int = setting(1 << 20, "a sample of more than this many steps (B x T) "
-                                   "is refused", low=1)
-    on_corrupt: str = setting("quarantine", "a corrupt file at start: quarantine (move to "
-                              "corrupt/, log an error) or fail")
-    seed: int = setting(0, "sampling seed")
-    labels: LabelConfig = LabelConfig()  # the node declares its fields as label_<name>
-
-    def __post_init__(self) -> None:
-        if self.on_corrupt not in ("quarantine", "fail"):
-            raise ValueError(f"on_corrupt must be quarantine or fail, got {self.on_corrupt!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,9 +94,10 @@ def replay_layout(spec: RobotSpec) -> Layout:
 class ReplayService:
     """The replay server's state and operations; see the module docstring."""
 
-    def __init__(self, spec: RobotSpec, directory: str, config: ReplayConfig = ReplayConfig(),
+    def __init__(self, spec: RobotSpec, directory: str, config: ReplayConfig | None = None,
                  demo_paths: Iterable[str] = (), logger: Any = None) -> None:
-        self.spec, self.config = spec, config
+        self.spec, self.config = spec, config or ReplayConfig()
+        config = self.config
         self.log = logger or logging.getLogger(__name__)
         self.layout = replay_layout(spec)
         self.tables = {"main": Table("main", self.layout, config.capacity),
