@@ -252,3 +252,12 @@ def test_the_checks_see_what_they_look_for():
     assert "myoe_agent.core.config" not in module_edges()["myoe_agent.core.config_checks"]
     assert "myoe_agent.core.config" in {as_module(n) for n, _, _ in
                                         imports("myoe_agent.core.config_checks")}
+
+
+MAX_LINES = 400  # a module longer than this holds more than one idea (issue 32)
+
+
+def test_no_source_file_is_over_400_lines():
+    long = {str(path.relative_to(SRC)): n for path in SRC.rglob("*.py")
+            if (n := len(path.read_text().splitlines())) > MAX_LINES}
+    assert long == {}
