@@ -1,8 +1,8 @@
 """A sim bridge with num_envs N > 1: the env batch without ROS (ids unique across the envs,
 seeds of their own, an env that ends restarts on its own while the others step, a reset in the
-middle), and the node over real DDS (ObservationBatch/ActionBatch, get_spec's num_envs, stale
-and bad batches), and in groups (a batch per group, each stepped on its own actions); with
-N = 1 the node has the robot interface's topics only."""
+middle, an env that waits for its reset without auto_restart), and the node in groups over
+real DDS (a batch per group, each stepped on its own actions); with N = 1 the node has the robot
+interface's topics only (what one env and N envs share: test_sim_bridge.py)."""
 
 import numpy as np
 import pytest
@@ -75,51 +75,6 @@ def start_bridge(ros, **params):
     values = dict(robot="pointmass", task="reach", max_episode_steps=3)
     values.update(params)
     return ros.add(SimBridgeNode(context=ros.context, parameter_overrides=overrides(**values)))
-
-
-def test_a_batched_bridge_steps_its_envs_in_lockstep_over_dds(ros):
-    bridge = start_bridge(ros, num_envs=2)
-    client = ros.node("client")
-    batches: list[ObservationBatch] = []
-    client.create_subscription(ObservationBatch, "observation_batch", batches.append, qos.STEPS)
-    pub = client.create_publisher(ActionBatch, "action_batch", qos.STEPS)
-    spec_answer = ros.call(client.create_client(GetSpec, "get_spec"), GetSpec.Request())
-    assert spec_answer.num_envs == 2 and spec_answer.spec.robot == "pointmass"
-    ros.spin_until(lambda: bridge.topics.pub.get_subscription_count() > 0
-                   and pub.get_subscription_count() > 0, 10, "matching")
-    answer = ros.call(client.create_client(Reset, "reset"), Reset.Request(seed=0))
-    assert answer.success and answer.observation.is_first
-    ros.spin_until(lambda: len(batches) >= 1, 10, "the first batch")
-    ids = [o.episode_id for o in batches[0].observations]
-    assert len(ids) == 2 and len(set(ids)) == 2 and answer.observation.episode_id == ids[0]
-
-    def act(batch, values=(0.0, 0.0), count=None):
-        obs = batch.observations
-        pub.publish(conversions.make_action_batch(
-            np.array([values] * (count or len(obs)), np.float32),
-            episode_ids=[o.episode_id for o in obs], steps=[o.step for o in obs],
-            stamp=client.get_clock().now().to_msg()))
-
-    act(batches[0], count=1)  # one action for two envs: rejected
-    act(batches[0], values=(np.nan, 0.0))  # not finite: rejected
-    stats_client = client.create_client(Stats, "stats")
-
-    def stats():
-        got = ros.call(stats_client, Stats.Request())
-        return dict(zip(got.keys, got.values))
-
-    ros.spin_until(lambda: stats()["rejected_actions"] == 2, 10, "the rejected count")
-    for k in range(4):  # 3 steps end both episodes, the 4th starts the next two
-        act(batches[-1])
-        ros.spin_until(lambda k=k: len(batches) >= k + 2, 10, f"batch {k + 2}")
-    act(batches[1])  # answers an old batch: stale
-    ros.spin_until(lambda: stats()["stale_actions"] == 1, 10, "the stale count")
-    last, nxt = batches[3].observations, batches[4].observations
-    assert all(o.is_last and o.step == 3 for o in last)
-    assert all(o.is_first for o in nxt) and {o.episode_id for o in nxt} == {3, 4}
-    got = stats()
-    assert got["steps"] == 6 and got["episodes"] == 2 and got["num_envs"] == 2
-    assert len(batches) == 5
 
 
 def test_a_bridge_in_groups_steps_each_group_on_its_own_actions(ros):

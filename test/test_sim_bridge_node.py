@@ -1,5 +1,7 @@
-"""The sim_bridge and scripted_expert nodes over real DDS: lockstep, spec, joint states and
-images, bad and stale actions, episode ends and resets, and an expert that succeeds."""
+"""The sim_bridge of one env and the scripted_expert node over real DDS: the driver's spec,
+joint states and images on a Meta-World task, an unknown task refused, and an expert that
+succeeds (what one env and N envs share, lockstep, bad and stale actions, episode ends and
+resets: test_sim_bridge.py)."""
 
 import numpy as np
 import pytest
@@ -86,48 +88,6 @@ def test_lockstep_with_spec_joint_states_and_images(ros):
     assert client.images[-1].encoding == "rgb8" and client.images[-1].height == 64
     stats = client.stats()
     assert stats["steps"] == 3 and stats["episodes"] == 0 and stats["rejected_actions"] == 0
-
-
-def test_bad_and_stale_actions_are_counted_and_change_nothing(ros):
-    bridge = start_bridge(ros)
-    client = Client(ros)
-    ros.spin_until(lambda: bridge.topics.pub.get_subscription_count() > 0, 10, "matching")
-    first = client.reset()
-    episode = first.episode_id
-    client.act([0.0, 0.0, 0.0], episode, 0)                      # wrong size
-    client.act([0.0, float("nan"), 0.0, 0.0], episode, 0)        # not finite
-    client.act([0.0, 0.0, 0.0, 0.0], episode, 5)                 # stale step
-    client.act([0.0, 0.0, 0.0, 0.0], episode + 7, 0)             # stale episode
-    ros.spin_until(lambda: client.stats()["stale_actions"] == 2, 10, "the stale count")
-    stats = client.stats()
-    assert stats["rejected_actions"] == 2 and stats["steps"] == 0 and bridge.batch.steps[0] == 0
-    client.act([5.0, -5.0, 0.0, 0.0], episode, 0)  # out of bounds: clipped, applied
-    obs = client.wait_for(2)
-    assert (obs.episode_id, obs.step) == (episode, 1)
-
-
-def test_episode_end_waits_for_reset_and_reset_mid_episode_ends_it(ros):
-    bridge = start_bridge(ros, max_episode_steps=2)
-    client = Client(ros)
-    ros.spin_until(lambda: bridge.topics.pub.get_subscription_count() > 0, 10, "matching")
-    first = client.reset()
-    for step in range(2):
-        client.act([0, 0, 0, 0], first.episode_id, step)
-        obs = client.wait_for(step + 2)
-    assert obs.is_last and not obs.is_terminal and obs.step == 2
-    client.act([0, 0, 0, 0], first.episode_id, 2)  # after is_last: ignored
-    ros.spin_until(lambda: client.stats()["stale_actions"] == 1, 10, "the stale count")
-
-    second = client.reset()
-    assert second.episode_id == first.episode_id + 1 and second.is_first
-    client.act([0, 0, 0, 0], second.episode_id, 0)
-    client.wait_for(5)
-    third = client.reset()  # in the middle of the second episode
-    client.wait_for(7)  # the second episode's end, republished, then the third's start
-    ends = [o for o in client.observations if o.episode_id == second.episode_id and o.is_last]
-    assert len(ends) == 1 and ends[0].step == 1
-    assert third.episode_id == second.episode_id + 1
-    assert client.stats()["episodes"] == 2
 
 
 def test_unknown_task_fails_at_start_with_the_valid_ones(ros):
