@@ -366,7 +366,8 @@ def test_set_mode_changes_the_running_episodes_of_every_env(closing):
     run_batches(loop, envs, 2)
     assert loop.set_mode("eval")[0]
     run_batches(loop, envs, 2)
-    assert agent.calls[:2] == [["train"] * 3] * 2 and agent.calls[2:] == [["eval"] * 3] * 2
+    # the fourth batch is every env's last observation: no env needs an action, none is asked
+    assert agent.calls[:2] == [["train"] * 3] * 2 and agent.calls[2:] == [["eval"] * 3]
 
 
 class WideBatchAgent(FakeBatchAgent):

@@ -229,20 +229,14 @@ class ActorLoop:
 
     def observe(self, row: Mapping[str, np.ndarray], episode_id: int,
                 step: int) -> StepOut | None:
-        """One observation row (core.episode columns) of a robot with one env: the action and
-        chunks to send, or None when the row is refused."""
-        slot = self.slots[0]
-        if not self._add(slot, row, episode_id, step):
+        """One observation row (core.episode columns) of a robot with one env: the batch call
+        with one row. The action and chunks to send (no action for an episode's last
+        observation), or None when the row is refused."""
+        out = self.observe_batch([row], [episode_id], [step])
+        if out is None or (row["is_last"] and not out.ended):  # None: refused; else a repeat
             return None
-        if row["is_first"]:
-            self.state = None
-        if row["is_last"]:
-            return self._finish_episode(slot)
-        self.weights.apply()
-        batch = acting_batch(self.spec, [row])
-        action, drawn, self.state = self.agent.act_drawn(batch, self.state, slot.mode)
-        slot.buffer.add_action(drawn[0])  # the episode keeps the action as drawn
-        return StepOut(action=action[0], chunks=self._ready_chunks(slot))
+        ended = out.ended[0] if out.ended else None
+        return StepOut(action=None if ended else out.actions[0], chunks=out.chunks, ended=ended)
 
     def observe_batch(self, rows: Sequence[Mapping[str, np.ndarray]],
                       episode_ids: Sequence[int], steps: Sequence[int],
@@ -268,9 +262,14 @@ class ActorLoop:
                                                       repeat):
             if not again and not self._add(slot, row, episode_id, step):
                 return None
-        self.weights.apply()
-        batch = acting_batch(self.spec, rows)
-        actions, drawn = self._act_rows(batch, first, count, [s.mode for s in slots])
+        if count == self.num_envs and all(r["is_first"] for r in rows):
+            self.state = None  # every env starts an episode: a fresh recurrent state
+        if all(r["is_last"] for r in rows):  # no env needs an action (nor new weights)
+            actions = drawn = np.zeros((count, self.spec.action_dim), np.float32)
+        else:
+            self.weights.apply()
+            actions, drawn = self._act_rows(acting_batch(self.spec, rows), first, count,
+                                            [s.mode for s in slots])
         out = BatchOut(actions=actions)
         for slot, row, row_drawn, again in zip(slots, rows, drawn, repeat):
             if again:  # the last observation of an episode already ended, sent again
@@ -285,9 +284,10 @@ class ActorLoop:
         return out
 
     def _act_rows(self, batch: dict[str, np.ndarray], first: int, count: int,
-                  modes: list[str]) -> tuple[np.ndarray, np.ndarray]:
+                  modes: list[str] | str) -> tuple[np.ndarray, np.ndarray]:
         """agent.act_drawn on the rows of envs first .. first + count - 1, with their rows of
-        the recurrent state (all of it for a whole batch)."""
+        the recurrent state (all of it for a whole batch); a mode per row (one row: its mode)."""
+        modes = modes[0] if len(modes) == 1 else modes
         if count == self.num_envs:
             actions, drawn, self.state = self.agent.act_drawn(batch, self.state, modes)
             return actions, drawn

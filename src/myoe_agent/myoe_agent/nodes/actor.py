@@ -10,7 +10,9 @@ Interfaces (relative names follow the node's namespace, so one namespace holds o
   srv  actor/set_mode (myoe_msgs/SetMode)         cli  replay/may_insert (myoe_msgs/MayInsert)
   srv  actor/stats (myoe_msgs/Stats)
 A robot whose get_spec says num_envs N > 1 (a batched sim bridge) is answered in batches, one
-forward pass each (nodes/actor_batch.py: observation_batch in, action_batch out).
+forward pass each (observation_batch in, action_batch out), and starts an env's next episode
+itself; the actor resets it only at the start. Both go through one flow (on_rows, over
+core.actor_loop's observe_batch); nodes/actor_io.py holds the two sets of topics.
 
 A lockstep simulation's actor waits before each training reset while the learner lags the
 replay's train ratio (nodes/ratio_hold.py; parameter hold_for_learner); a robot with a control
@@ -23,7 +25,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 
-from myoe_msgs.msg import Action, EpisodeResult, Observation, PolicyWeights
+from myoe_msgs.msg import EpisodeResult, PolicyWeights
 from myoe_msgs.srv import InsertChunk, Reset, SetMode, Stats
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.duration import Duration
@@ -33,10 +35,10 @@ from rclpy.task import Future
 from myoe_agent import tensor_conversions
 from myoe_agent.core.actor_loop import ActorLoop, ActorSettings
 from myoe_agent.core.agent_choice import AgentChoice, make_agent
-from myoe_agent.nodes.actor_batch import BatchIO
+from myoe_agent.nodes.actor_io import BatchIO, SingleIO
 from myoe_agent.nodes.ratio_hold import RatioHold, check_setting, holds_for_learner
 from myoe_agent.nodes.settings import declare_settings
-from myoe_robot_interface import conversions, params, qos
+from myoe_robot_interface import params, qos
 from myoe_robot_interface.executors import executor_factory
 from myoe_robot_interface.run_node import run_node
 from myoe_robot_interface.spec import RobotSpec
@@ -64,12 +66,11 @@ class ActorNode(Node):
         n = self.spec_waiter.num_envs
         self.loop = ActorLoop(self.agent, spec, self.settings, self.get_logger(), num_envs=n)
         self.pub_result = self.create_publisher(EpisodeResult, "episode_result", qos.STEPS)
-        if n == 1:
-            self.pub_action = self.create_publisher(Action, "action", qos.STEPS)
-            self.sub_obs = self.create_subscription(Observation, "observation",
-                                                    self.on_observation, qos.STEPS)
-        else:
-            self.batch_io = BatchIO(self)
+        # a robot of N > 1 envs (a batched sim bridge) starts an env's next episode itself;
+        # one of one env (a driver) waits for the actor's reset (get_spec's num_envs says which)
+        self.restarts_itself = n > 1
+        self.io = (BatchIO if n > 1 else SingleIO)(
+            self, self.on_rows, self.loop.bad_observation, lambda: self.loop.policy_version)
         self.sub_weights = self.create_subscription(
             PolicyWeights, self.settings.weights_topic, self.loop.weights.offer, qos.LATCHED,
             callback_group=io)
@@ -123,22 +124,36 @@ class ActorNode(Node):
         elif verdict == "fail" and not self.finished.done():
             self.finished.set_result(False)
 
-    def on_observation(self, msg: Observation) -> None:
-        try:
-            row = conversions.observation_to_arrays(msg)
-        except conversions.ConversionError as err:
-            self.loop.bad_observation(msg.episode_id, msg.step, err)
+    def on_rows(self, rows: list, ids: list[int], steps: list[int], first: int) -> None:
+        """One flow for one env or N: the rows through the loop, the chunks and results out,
+        then the answer. A robot that waits for the reset (one env) gets no action for its
+        episode's last observation but the reset; one that restarts its envs itself gets the
+        answer (the row of an env whose episode ended is not applied), held while the learner
+        lags when an env then starts a training episode. Once max_episodes are done nothing is
+        answered (the episodes still running in other envs are not sent)."""
+        loop = self.loop
+        if loop.stop_deadline is not None:  # max_episodes done: another group's batch, late
             return
-        out = self.loop.observe(row, msg.episode_id, msg.step)
+        out = loop.observe_batch(rows, ids, steps, first)
         if out is None:
             return
-        if out.action is not None:
-            self.pub_action.publish(conversions.make_action(
-                out.action, episode_id=msg.episode_id, step=msg.step,
-                stamp=self.get_clock().now().to_msg(), policy_version=self.loop.policy_version))
-        self.send(out.chunks, [out.ended] if out.ended is not None else [])
-        if out.ended is not None:
-            self.request_reset()
+        self.send(out.chunks, out.ended)
+
+        def reply() -> None:
+            self.io.reply(out.actions, ids, steps, first)
+
+        if not self.restarts_itself:
+            if out.ended:
+                self.request_reset()
+            elif not all(r["is_last"] for r in rows):  # (a last observation again: nothing)
+                reply()
+            return
+        if out.ended and not loop.next_episode():
+            self.stop_when_delivered()
+        elif out.ended and self.hold is not None and loop.current_mode == "train":
+            self.hold.wait_then(reply)  # an env starts a training episode with this answer
+        else:
+            reply()
 
     def send(self, chunks, ended) -> None:
         """Episode chunks to the replay, episode results to whoever listens."""
