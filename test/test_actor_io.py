@@ -1,8 +1,9 @@
-"""An actor of a batched sim bridge (num_envs 2; and 4 in 2 groups) over real DDS, with the
-replay server: the replay receives complete episodes with distinct ids from every env, each
-with its own goal; the actor answers every ObservationBatch (of the whole batch, or of a group)
-with one ActionBatch (one forward pass), and nothing goes over the one-env observation/action
-topics. The actor learns N from the bridge's get_spec."""
+"""An actor of a sim bridge of one env, of four, and of four in 2 groups, over real DDS, with
+the replay server (one flow in the actor for all three): the replay receives complete episodes
+with distinct ids from every env, each with its own goal; the actor answers every observation
+but an episode's last (one env: it resets the robot instead) or every ObservationBatch (of the
+whole batch, or of a group) with one ActionBatch (one forward pass), and nothing goes over the
+other kind's topics. The actor learns N from the bridge's get_spec."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from myoe_agent.nodes.replay_server import ReplayServerNode
 from myoe_robot_interface import qos
 
 EPISODE_STEPS = 8  # 9 rows an episode
-EPISODES = 6
+EPISODES = 8  # a multiple of every case's envs per batch: a batch's episodes end together
 
 
 def overrides(**values) -> list[Parameter]:
@@ -24,8 +25,8 @@ def overrides(**values) -> list[Parameter]:
 
 
 @pytest.mark.timeout(240)
-@pytest.mark.parametrize("num_envs, groups", [(2, 1), (4, 2)])
-def test_a_batched_actor_sends_each_envs_episodes_and_one_action_batch_per_step(
+@pytest.mark.parametrize("num_envs, groups", [(1, 1), (4, 1), (4, 2)])
+def test_an_actor_sends_each_envs_episodes_and_answers_each_step_once(
         ros_mt, tmp_path, num_envs, groups):
     from myoe_sim_bridge.sim_bridge_node import SimBridgeNode
 
@@ -68,22 +69,30 @@ def test_a_batched_actor_sends_each_envs_episodes_and_one_action_batch_per_step(
         assert columns["is_first"][0] and columns["is_last"][-1]
         assert not columns["is_first"][1:].any() and not columns["is_last"][:-1].any()
         assert len({tuple(g) for g in columns["goal"]}) == 1  # one goal per episode
-    # which env each episode ran in, from the batches the bridge published
-    env_of = {o.episode_id: batch.first_env + i for batch in seen["observation_batch"]
-              for i, o in enumerate(batch.observations)}
+    # what the bridge published and the actor answered, as (first env, [(episode, step)])
+    if num_envs == 1:
+        published = [(0, [o]) for o in seen["observation"]]
+        replies = [(0, [(a.episode_id, a.step)]) for a in seen["action"]]
+        other = seen["observation_batch"] + seen["action_batch"]
+    else:
+        published = [(b.first_env, list(b.observations)) for b in seen["observation_batch"]]
+        replies = [(b.first_env, [(a.episode_id, a.step) for a in b.actions])
+                   for b in seen["action_batch"]]
+        other = seen["observation"] + seen["action"]
+    # which env each episode ran in
+    env_of = {o.episode_id: first + i for first, obs in published for i, o in enumerate(obs)}
     assert {env_of[e] for e in episodes} == set(range(num_envs)), "episodes from every env"
     goals = {e: tuple(np.round(c.columns["goal"][0], 6)) for e, c in episodes.items()}
     assert len(set(goals.values())) == EPISODES, "each episode its own goal"
 
-    # one ActionBatch per ObservationBatch (per group's batch), answering it row by row
+    # one answer per observation (batch), row by row: with one env none for an episode's last
+    # observation, which the actor answers with a reset; a batch is answered whatever it holds
     ros.spin_for(0.5)
-    observed = [(b.first_env, [(o.episode_id, o.step) for o in b.observations])
-                for b in seen["observation_batch"]]
-    answered = [(b.first_env, [(a.episode_id, a.step) for a in b.actions])
-                for b in seen["action_batch"]]
-    assert all(len(keys) == size for _, keys in observed + answered)
+    observed = [(first, [(o.episode_id, o.step) for o in obs]) for first, obs in published
+                if num_envs > 1 or not obs[0].is_last]
+    assert all(len(keys) == size for _, keys in observed + replies)
     assert {first for first, _ in observed} == set(range(0, num_envs, size))
-    assert answered == observed[:len(answered)] and len(observed) - len(answered) <= groups
-    assert not seen["observation"] and not seen["action"]
+    assert replies == observed[:len(replies)] and len(observed) - len(replies) <= groups
+    assert other == []
     assert actor.counts["env_steps"] >= EPISODES * EPISODE_STEPS
     assert actor.counts["bad_observations"] == 0
