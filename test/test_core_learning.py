@@ -18,7 +18,7 @@ import pytest
 
 from myoe_agent.core.agent import Agent
 from myoe_agent.core.config import load_config
-from myoe_agent.core.train_loop import train_online
+from myoe_lab.train_online import train_online
 from myoe_sim_bridge.envs.point_mass import PointMassEnv, PointMassExpert
 
 PRESET = "tiny"

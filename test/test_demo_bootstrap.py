@@ -11,9 +11,10 @@ from myoe_agent.core.agent import Agent
 from myoe_agent.core.config import load_config
 from myoe_agent.core.demo_mix import demo_rows, mix_demos
 from myoe_agent.core.distributions import BoundedNormal, symlog
+from myoe_agent.core.in_process import in_process_replay, insert_episode
 from myoe_agent.core.local_runner import expert_episode
-from myoe_agent.core.train_loop import in_process_replay, insert_episode, train_online
 from myoe_lab.synthetic import random_batch
+from myoe_lab.train_online import train_online
 from myoe_robot_interface.spec import RobotSpec
 from myoe_sim_bridge.envs.point_mass import PointMassEnv, PointMassExpert
 

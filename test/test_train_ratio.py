@@ -15,7 +15,7 @@ import yaml
 from fake_log import Log
 from rclpy.parameter import Parameter
 
-from myoe_agent.core import train_loop as tl
+from myoe_agent.core import in_process as tl
 from myoe_agent.core.agent_choice import AgentChoice, make_agent
 from myoe_agent.core.learner_loop import LearnerLoop, LearnerSettings
 from myoe_agent.core.train_ratio import TrainRatioMismatch

@@ -4,7 +4,7 @@
   ./myoe run myoe_lab ablation --config ablation_button_press.yaml --dry-run  # the cells
 
 Each cell (variant, task, seed) builds the agent of `recipe` + the variant's overrides, records
-the five demos with the task's scripted expert, then runs `core.train_loop.train_online` for a
+the five demos with the task's scripted expert, then runs `myoe_lab.train_online` for a
 fixed number of training env steps (so a fixed number of updates; one evaluation episode every
 `eval_every` training episodes). Two figures per cell: the eval success of the policy right
 after pretraining (`pretrain_eval` episodes, before any episode of its own) and the success over
@@ -78,8 +78,8 @@ def run_cell(s: dict[str, Any], variant: str, task: str, seed: int) -> dict[str,
     from myoe_agent.core.agent import Agent
     from myoe_agent.core.config import load_config
     from myoe_agent.core.local_runner import agent_episode
-    from myoe_agent.core.train_loop import train_online
     from myoe_lab.bc_floor import EVAL_SEED_OFFSET
+    from myoe_lab.train_online import train_online
     from myoe_sim_bridge.envs.registry import make_env
     from myoe_sim_bridge.experts.registry import make_expert
 

@@ -49,7 +49,7 @@ def episode_msg(end, version: int) -> types.SimpleNamespace:
 
 def run(p) -> tuple[Path, dict]:
     """Run the protocol `p` (protocol.Protocol) here; the run directory and run.json's summary."""
-    from myoe_agent.core import train_loop as tl
+    from myoe_agent.core import in_process as tl
     from myoe_agent.core.actor_loop import ActorSettings
     from myoe_agent.core.agent_choice import AgentChoice, make_agent
     from myoe_agent.core.local_runner import LocalRunner

@@ -40,8 +40,8 @@ def probe_cell(cell: Path, batches: int = 8, seed: int = 0, perturb: float = 0.3
     """The probe's figures for one cell directory (see the module docstring)."""
     from myoe_agent.core import checkpoint as ckpt
     from myoe_agent.core.agent import Agent
+    from myoe_agent.core.in_process import in_process_replay
     from myoe_agent.core.regret_probe import QUANTITIES, probe_batch
-    from myoe_agent.core.train_loop import in_process_replay
     from myoe_robot_interface.spec import RobotSpec
 
     model_file, replay_dir = cell / MODEL_FILE, cell / "replay"

@@ -1,6 +1,6 @@
 """What a learner does, without ROS: sample, train, publish, checkpoint, log, resume.
 
-The learner node (nodes/learner.py) and the in-process training loop (core/train_loop.py) both
+The learner node (nodes/learner.py) and the in-process runners (core/in_process.py) both
 run one LearnerLoop. What differs is injected: `sample` (core.update_batches.Sample: the node's
 replay/sample client, or core.update_batches.service_sample over a ReplayService in this
 process), `publish` (the weights sink: the node's policy_weights publisher; None in process,

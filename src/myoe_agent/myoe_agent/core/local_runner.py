@@ -7,7 +7,7 @@ the actor node, called instead of messaged. Each observation becomes an episode 
 robot's bounds) and keeps the action as drawn; the chunks it hands over go to `on_chunk` (the
 in-process replay, or nothing), and `episode()` returns the episode's end (core.actor_loop
 .EpisodeEnd) with its columns when the episode is whole. So the in-process runner, the small
-training loop of the tests (core.train_loop), the ablation, the regret probe's data and the
+training loop of the tests (myoe_lab.train_online), the ablation, the regret probe's data and the
 scripted demos all assemble episodes in one place, the one the graph's actor uses.
 
 A scripted expert takes the agent's place through ExpertActing (its action, clipped to the

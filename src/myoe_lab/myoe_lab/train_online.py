@@ -2,19 +2,19 @@
 
 For core tests, benchmarks and the ablation tool (the product runs the same steps as ROS nodes
 with the replay server). It runs the learner's own loop (core.learner_loop.LearnerLoop) over the
-replay server's own store (core.replay.ReplayService) in this process, in a temporary directory:
-every episode goes to the main table, successful and expert ones also to the positive table,
-batches are fixed-length sequences within episodes as the replay server samples them, and each
-train step is one update on a main batch with its demo sequences (plus one on a positive batch
-when the config asks for it). The loop keeps the updates per env step of the config's train
-ratio exactly (LearnerLoop.owe / train_owed), whatever the machine's speed. Its episodes are
-the actor's (core.local_runner: the ActorLoop the actor node runs, with its eval schedule).
+replay server's own store (core.replay.ReplayService) in this process, in a temporary directory
+(core.in_process): every episode goes to the main table, successful and expert ones also to the
+positive table, batches are fixed-length sequences within episodes as the replay server samples
+them, and each train step is one update on a main batch with its demo sequences (plus one on a
+positive batch when the config asks for it). The loop keeps the updates per env step of the
+config's train ratio exactly (LearnerLoop.owe / train_owed), whatever the machine's speed. Its
+episodes are the actor's (core.local_runner: the ActorLoop the actor node runs, with its eval
+schedule).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import logging
 import sys
 import tempfile
 import time
@@ -22,37 +22,16 @@ from collections.abc import Callable
 
 import numpy as np
 
-from myoe_agent.core.actor_loop import ActorSettings, ChunkOut
+from myoe_agent.core.actor_loop import ActorSettings
 from myoe_agent.core.agent import Agent
-from myoe_agent.core.episode import Episode
-from myoe_agent.core.learner_loop import LearnerLoop, LearnerSettings
+from myoe_agent.core.in_process import (
+    in_process_learner,
+    in_process_replay,
+    insert_episode,
+    replay_sink,
+)
 from myoe_agent.core.local_runner import LocalRunner, expert_episode
-from myoe_agent.core.replay.chunks import Chunk
-from myoe_agent.core.replay.server import ReplayConfig, ReplayService
-from myoe_agent.core.update_batches import service_sample
 from myoe_robot_interface.env_api import Expert, SimEnv
-from myoe_robot_interface.spec import RobotSpec
-
-LOG = logging.getLogger(__name__)
-
-
-def in_process_replay(spec: RobotSpec, directory: str, seed: int = 0,
-                      demo_paths: tuple[str, ...] = ()) -> ReplayService:
-    """A ReplayService for one process: no train ratio (the caller keeps the cadence), no
-    waiting, sampling from the first step, room for a million steps in each table; the expert
-    episode files of `demo_paths` loaded as the replay server node loads them."""
-    config = ReplayConfig(capacity=1_000_000, positive_capacity=1_000_000,
-                          samples_per_insert=0.0, min_size_to_sample=1, max_sample_wait_s=0.0,
-                          seed=seed)
-    return ReplayService(spec, directory, config, demo_paths, logger=LOG)
-
-
-def insert_episode(replay: ReplayService, episode: Episode, source: str, episode_id: int,
-                   is_expert: bool = False) -> None:
-    """Store one whole (unlabelled) episode; the replay labels it."""
-    result = replay.insert(Chunk(episode, source, episode_id, 0, True, is_expert=is_expert))
-    if not result.accepted:
-        raise RuntimeError(result.message)
 
 
 @dataclasses.dataclass
@@ -67,27 +46,6 @@ class LoopResult:
     def success_rate(self, last: int = 20) -> float:
         tail = self.eval_success[-last:]
         return float(np.mean(tail)) if tail else 0.0
-
-
-def replay_sink(replay: ReplayService, source: str) -> Callable[[ChunkOut], None]:
-    """A LocalRunner's on_chunk: each chunk stored in `replay` as the actor node sends it."""
-    def insert(chunk: ChunkOut) -> None:
-        result = replay.insert(Chunk(chunk.columns, source, chunk.episode_id, chunk.index,
-                                     chunk.final, mode=chunk.mode))
-        if not result.accepted:
-            raise RuntimeError(result.message)
-    return insert
-
-
-def in_process_learner(agent: Agent, replay: ReplayService,
-                       pretrain_updates: int | None = None) -> LearnerLoop:
-    """The learner's loop over `replay` in this thread: batches sampled between updates, no
-    weights to publish (the acting agent is the trained one), nothing written to disk; a
-    positive batch per update when the config's runtime.positive_batches says so."""
-    settings = LearnerSettings(run_dir="", prefetch_depth=0,
-                               use_positive_table=agent.config.runtime.positive_batches)
-    return LearnerLoop(agent, settings, service_sample(replay, agent.sequence_length), None, LOG,
-                       replay_stats=replay.stats, pretrain_updates=pretrain_updates)
 
 
 def train_online(agent: Agent, env: SimEnv, expert: Expert, *, env_steps: int = 5_000,
