@@ -103,9 +103,9 @@ def test_an_actor_waits_for_the_first_weights_then_acts_with_them(ros_mt, tmp_pa
     from myoe_msgs.msg import PolicyWeights
     from rclpy.node import Node
 
-    from myoe_agent.core import weights_codec
-    from myoe_agent.core.agent import Agent
-    from myoe_agent.core.config import load_config
+    from myoe_agent.core.conf.config import load_config
+    from myoe_agent.core.runtime import weights_codec
+    from myoe_agent.core.runtime.agent import Agent
     from myoe_robot_interface import qos
 
     ros = ros_mt

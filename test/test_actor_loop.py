@@ -1,6 +1,6 @@
-"""The actor's decisions without ROS (core.actor_loop, core.weight_swap): the eval schedule,
-episodes and their ids, chunks, weights refused or applied, reset retries, the stop. A fake agent
-acts, a fake clock stands in for time; no DDS, no timing asserted."""
+"""The actor's decisions without ROS (core.loops.actor_loop, core.runtime.weight_swap): the eval
+schedule, episodes and their ids, chunks, weights refused or applied, reset retries, the stop. A
+fake agent acts, a fake clock stands in for time; no DDS, no timing asserted."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import pytest
 import torch
 from fake_log import Log
 
-from myoe_agent.core import weights_codec
-from myoe_agent.core.actor_loop import STOP_WAIT_S, WAITING_LOG_S, ActorLoop, ActorSettings
+from myoe_agent.core.loops.actor_loop import STOP_WAIT_S, WAITING_LOG_S, ActorLoop, ActorSettings
+from myoe_agent.core.runtime import weights_codec
 from myoe_robot_interface.spec import RobotSpec
 
 SPEC = RobotSpec("fake", "reach", state_dim=3, action_dim=2, action_low=(-1.0, -1.0),
@@ -33,7 +33,8 @@ class FakeAgent:
         assert batch["state"].shape == (1, 3) and batch["is_first"].shape == (1,)
         return np.full((1, 2), 0.5, np.float32), {"t": 0 if state is None else state["t"] + 1}
 
-    def act_drawn(self, batch, state, mode):  # as core.agent: the action, it as drawn, state
+    # as core.runtime.agent: the action, it as drawn, state
+    def act_drawn(self, batch, state, mode):
         action, state = self.act(batch, state, mode)
         return action, action, state
 
@@ -253,7 +254,8 @@ def test_the_stop_waits_for_the_last_inserts_or_the_deadline(closing):
     assert late.counts["chunks_failed"] == 1
 
 
-# --- a robot with N envs (core.env_slot, ActorLoop.observe_batch) ----------------------------
+# --- a robot with N envs (core.loops.env_slot, ActorLoop.observe_batch)
+# ----------------------------
 
 class FakeBatchAgent(FakeAgent):
     """Acts on N rows at once; records each call's modes (one per row) and states seen."""

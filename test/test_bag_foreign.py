@@ -16,7 +16,7 @@ from myoe_agent.bags import mapping as bag_mapping
 from myoe_agent.bags.errors import BagError
 from myoe_agent.bags.foreign import read_mapped
 from myoe_agent.bags.typestore import default_typestore
-from myoe_agent.core.episode_io import load_episode
+from myoe_agent.core.data.episode_io import load_episode
 from myoe_agent.tools import bag_to_episodes
 from myoe_robot_interface.spec import RobotSpec
 

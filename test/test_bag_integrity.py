@@ -18,7 +18,7 @@ from test_bag_roundtrip import expected_episode
 
 from myoe_agent.bags import converter, mcap_check, synthetic, typestore
 from myoe_agent.bags.errors import BagError
-from myoe_agent.core.episode_io import load_episode
+from myoe_agent.core.data.episode_io import load_episode
 from myoe_agent.tools import bag_to_episodes
 
 SPEC = synthetic.small_spec(image_size=32)

@@ -15,7 +15,7 @@ from ruamel.yaml import YAML
 
 from myoe_agent.bags import converter, synthetic, typestore
 from myoe_agent.bags.recording import RecorderOptions
-from myoe_agent.core.episode_io import load_episode
+from myoe_agent.core.data.episode_io import load_episode
 from myoe_robot_interface import conversions
 from myoe_robot_interface.spec import RobotSpec
 

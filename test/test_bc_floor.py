@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from myoe_agent.core import episode_io
+from myoe_agent.core.data import episode_io
 from myoe_lab import bc_floor
 
 

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
-from myoe_agent.core.agent import Agent
-from myoe_agent.core.checkpoint import CheckpointError
-from myoe_agent.core.config import AGENTS, load_config
+from myoe_agent.core.conf.config import AGENTS, load_config
+from myoe_agent.core.data.checkpoint import CheckpointError
+from myoe_agent.core.runtime.agent import Agent
 from myoe_lab.synthetic import random_batch, random_observation
 from myoe_robot_interface.spec import RobotSpec
 from myoe_sim_bridge.envs.point_mass import PointMassEnv
@@ -51,7 +51,7 @@ def test_act_drawn_gives_the_sample_before_the_clip_to_the_bounds(name):
 
 @pytest.mark.parametrize("name", sorted(AGENTS))
 def test_one_pass_acts_each_row_in_its_own_mode(name):
-    """A batch of envs where some evaluate (core.explore): the eval rows are the policy's
+    """A batch of envs where some evaluate (core.model.explore): the eval rows are the policy's
     deterministic actions, the train rows sampled, all in one agent.act."""
     agent = make_agent(name)
     obs = observation(batch=4)

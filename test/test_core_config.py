@@ -2,8 +2,15 @@
 
 import pytest
 
-from myoe_agent.core.config import AGENTS, PRESETS, RECIPES, AgentConfig, config_hash, load_config
-from myoe_agent.core.presets import DEFAULT_RECIPE
+from myoe_agent.core.conf.config import (
+    AGENTS,
+    PRESETS,
+    RECIPES,
+    AgentConfig,
+    config_hash,
+    load_config,
+)
+from myoe_agent.core.conf.presets import DEFAULT_RECIPE
 
 
 @pytest.mark.parametrize("preset", sorted(PRESETS))

@@ -4,7 +4,7 @@ import math
 
 import torch
 
-from myoe_agent.core.distributions import BoundedNormal, Categoricals, Gaussian, LatentSpace
+from myoe_agent.core.model.distributions import BoundedNormal, Categoricals, Gaussian, LatentSpace
 
 
 def test_unimix_keeps_every_class_possible():

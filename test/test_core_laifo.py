@@ -6,9 +6,14 @@ import numpy as np
 import pytest
 import torch
 
-from myoe_agent.core.agent import Agent
-from myoe_agent.core.config import load_config
-from myoe_agent.core.laifo import Discriminator, LAIfOModel, discriminator_loss, imitation_reward
+from myoe_agent.core.conf.config import load_config
+from myoe_agent.core.model.laifo import (
+    Discriminator,
+    LAIfOModel,
+    discriminator_loss,
+    imitation_reward,
+)
+from myoe_agent.core.runtime.agent import Agent
 from myoe_lab.synthetic import random_batch, random_observation
 from myoe_robot_interface.spec import RobotSpec
 

@@ -16,8 +16,8 @@ import time
 
 import pytest
 
-from myoe_agent.core.agent import Agent
-from myoe_agent.core.config import load_config
+from myoe_agent.core.conf.config import load_config
+from myoe_agent.core.runtime.agent import Agent
 from myoe_lab.train_online import train_online
 from myoe_sim_bridge.envs.point_mass import PointMassEnv, PointMassExpert
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from myoe_agent.core.episode import validate
-from myoe_agent.core.local_runner import expert_episode
+from myoe_agent.core.data.episode import validate
+from myoe_agent.core.loops.local_runner import expert_episode
 from myoe_sim_bridge.envs.point_mass import PointMassEnv, PointMassExpert
 
 

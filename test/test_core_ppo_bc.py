@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 import torch
 
-from myoe_agent.core.agent import Agent
-from myoe_agent.core.config import PRESETS, load_config
-from myoe_agent.core.ppo_bc import (
+from myoe_agent.core.conf.config import PRESETS, load_config
+from myoe_agent.core.model.ppo_bc import (
     PPOBCModel,
     clipped_surrogate,
     sequence_gae,
     valid_rows,
     valid_transitions,
 )
+from myoe_agent.core.runtime.agent import Agent
 from myoe_lab.synthetic import random_batch, random_observation
 from myoe_robot_interface.spec import RobotSpec
 

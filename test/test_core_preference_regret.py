@@ -6,10 +6,10 @@ import pytest
 import torch
 from torch import nn
 
-from myoe_agent.core.agent import Agent
-from myoe_agent.core.config import load_config
-from myoe_agent.core.preference_regret import intrinsic_reward, preference_regret
-from myoe_agent.core.returns import gae
+from myoe_agent.core.conf.config import load_config
+from myoe_agent.core.model.preference_regret import intrinsic_reward, preference_regret
+from myoe_agent.core.model.returns import gae
+from myoe_agent.core.runtime.agent import Agent
 from myoe_sim_bridge.envs.point_mass import PointMassEnv
 
 H, N = 4, 2

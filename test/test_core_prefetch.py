@@ -1,8 +1,8 @@
-"""core.prefetch and core.update_batches without ROS: the next items are fetched while the
-consumer holds one, never more than `depth` ahead; depth 0 fetches in the caller's thread; a
-miss is asked again; close() cancels the fetch in flight and ends the thread; a fetch's error
-reaches the consumer; with the replay's rate limiter underneath, prefetched main batches count
-as sampled when handed out and the limiter still holds. Nothing here asserts a duration: the
+"""core.runtime.prefetch and core.runtime.update_batches without ROS: the next items are fetched
+while the consumer holds one, never more than `depth` ahead; depth 0 fetches in the caller's
+thread; a miss is asked again; close() cancels the fetch in flight and ends the thread; a fetch's
+error reaches the consumer; with the replay's rate limiter underneath, prefetched main batches
+count as sampled when handed out and the limiter still holds. Nothing here asserts a duration: the
 waits are conditions, with a deadline only to fail instead of hanging."""
 
 import threading
@@ -11,10 +11,10 @@ import time
 import numpy as np
 import pytest
 
-from myoe_agent.core.prefetch import Prefetcher
 from myoe_agent.core.replay import ReplayConfig, ReplayService
 from myoe_agent.core.replay.server import NO_DEMOS
-from myoe_agent.core.update_batches import NoDemos, ReplayBatches
+from myoe_agent.core.runtime.prefetch import Prefetcher
+from myoe_agent.core.runtime.update_batches import NoDemos, ReplayBatches
 from myoe_lab.bench_replay import bench_spec, chunks_of, synthetic_episode
 
 

@@ -5,9 +5,9 @@ import itertools
 import pytest
 import torch
 
-from myoe_agent.core.config import load_config
-from myoe_agent.core.networks import FusedGRU, GRUCore
-from myoe_agent.core.qmop_ssm import QMoPSSM
+from myoe_agent.core.conf.config import load_config
+from myoe_agent.core.model.networks import FusedGRU, GRUCore
+from myoe_agent.core.model.qmop_ssm import QMoPSSM
 
 B, T, E, Q, A = 3, 9, 10, 6, 2
 VARIANTS = list(itertools.product(["filter", "absolute"], ["dreamer", "torch_gru"],

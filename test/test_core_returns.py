@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from myoe_agent.core.returns import gae, td_errors
+from myoe_agent.core.model.returns import gae, td_errors
 
 R = torch.tensor([[1.0, 0.0, 2.0]])
 V = torch.tensor([[0.5, 1.0, -1.0, 3.0]])

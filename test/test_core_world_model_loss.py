@@ -3,10 +3,10 @@
 import pytest
 import torch
 
-from myoe_agent.core import world_model_loss as wml
-from myoe_agent.core.agent import Agent
-from myoe_agent.core.config import load_config
-from myoe_agent.core.distributions import LatentSpace
+from myoe_agent.core.conf.config import load_config
+from myoe_agent.core.model import world_model_loss as wml
+from myoe_agent.core.model.distributions import LatentSpace
+from myoe_agent.core.runtime.agent import Agent
 from myoe_lab.synthetic import random_batch
 from myoe_sim_bridge.envs.point_mass import PointMassEnv
 

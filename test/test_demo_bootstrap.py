@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 import torch
 
-from myoe_agent.core.agent import Agent
-from myoe_agent.core.config import load_config
-from myoe_agent.core.demo_mix import demo_rows, mix_demos
-from myoe_agent.core.distributions import BoundedNormal, symlog
-from myoe_agent.core.in_process import in_process_replay, insert_episode
-from myoe_agent.core.local_runner import expert_episode
+from myoe_agent.core.conf.config import load_config
+from myoe_agent.core.loops.in_process import in_process_replay, insert_episode
+from myoe_agent.core.loops.local_runner import expert_episode
+from myoe_agent.core.model.distributions import BoundedNormal, symlog
+from myoe_agent.core.runtime.agent import Agent
+from myoe_agent.core.runtime.demo_mix import demo_rows, mix_demos
 from myoe_lab.synthetic import random_batch
 from myoe_lab.train_online import train_online
 from myoe_robot_interface.spec import RobotSpec

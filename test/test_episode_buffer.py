@@ -1,10 +1,10 @@
-"""EpisodeBuffer turns observation/action rows into core.episode columns and chunks."""
+"""EpisodeBuffer turns observation/action rows into core.data.episode columns and chunks."""
 
 import numpy as np
 import pytest
 
-from myoe_agent.core import episode
-from myoe_agent.core.episode_buffer import EpisodeBuffer
+from myoe_agent.core.data import episode
+from myoe_agent.core.loops.episode_buffer import EpisodeBuffer
 from myoe_robot_interface.spec import RobotSpec
 
 SPEC = RobotSpec(robot="t", task="t", state_dim=3, action_dim=2, action_low=(-1, -1),

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from myoe_agent.core import episode_io
+from myoe_agent.core.data import episode_io
 from myoe_lab.expert_demos import prepare_demos
 
 REPO = Path(__file__).resolve().parents[1]

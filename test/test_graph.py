@@ -15,7 +15,7 @@ import pytest
 import rclpy
 from rclpy.parameter import Parameter
 
-from myoe_agent.core import labels
+from myoe_agent.core.data import labels
 from myoe_agent.nodes.actor import ActorNode
 from myoe_agent.nodes.learner import LearnerNode
 from myoe_agent.nodes.replay_server import ReplayServerNode
@@ -91,7 +91,7 @@ def test_graph_learns_in_the_loop_and_restarts(ros_mt, tmp_path, demos):
     assert online > 0 and learner.counters["demo_sequences"] >= 2 * (online - 1)
     assert replay.service.stats()["expert_samples"] >= 12 + online - 1
 
-    # Episodes in the replay server: whole, flags right, labels as core.labels computes them.
+    # Episodes in the replay server: whole, flags right, labels as core.data.labels computes them.
     ros.spin_until(lambda: replay.service.stats()["episodes"] >= 5 + 3, 60,
                    "the replay server to hold the actor's episodes")
     main = replay.service.tables["main"]

@@ -63,7 +63,7 @@ def test_a_cell_keeps_the_schedule_the_ratio_and_writes_the_graphs_files(tmp_pat
 
 
 def test_keep_model_leaves_the_final_checkpoint_and_the_replay(tmp_path):
-    from myoe_agent.core.agent import Agent
+    from myoe_agent.core.runtime.agent import Agent
     from myoe_sim_bridge.envs.registry import make_env
     p = protocol(tmp_path, env_steps=100, keep_model=True)
     assert evaluate.main(sweep.evaluate_argv(p)[3:]) == 0

@@ -1,10 +1,10 @@
-"""core.keep_freed_memory: glibc's malloc told to keep freed memory, a no-op elsewhere."""
+"""core.runtime.keep_freed_memory: glibc's malloc told to keep freed memory, a no-op elsewhere."""
 
 import platform
 
 import pytest
 
-from myoe_agent.core import keep_freed_memory as kfm
+from myoe_agent.core.runtime import keep_freed_memory as kfm
 
 
 @pytest.fixture
@@ -43,7 +43,7 @@ def test_a_refused_setting_says_not_applied(fresh, monkeypatch, caplog):
 
 
 def test_the_learner_loop_applies_it(monkeypatch):
-    from myoe_agent.core import learner_loop
+    from myoe_agent.core.loops import learner_loop
     calls = []
     monkeypatch.setattr(learner_loop, "keep_freed_memory", lambda: calls.append(1) or True)
 

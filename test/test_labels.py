@@ -4,7 +4,7 @@ procedure (myoe-method.md, "Preference labels")."""
 import numpy as np
 import pytest
 
-from myoe_agent.core.labels import (
+from myoe_agent.core.data.labels import (
     LabelConfig,
     is_positive,
     label_episode,

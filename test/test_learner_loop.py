@@ -1,6 +1,7 @@
-"""The learner's training without ROS (core.learner_loop) over a ReplayService in this process:
-the in-process cadence against the train ratio, pretraining before the first weights, weights
-every N updates, checkpoints and a resume that keeps the update count, metric rows, the stop.
+"""The learner's training without ROS (core.loops.learner_loop) over a ReplayService in this
+process: the in-process cadence against the train ratio, pretraining before the first weights,
+weights every N updates, checkpoints and a resume that keeps the update count, metric rows, the
+stop.
 
 Agent.train and Agent.pretrain are replaced by stand-ins that count (the batches they get are
 checked), so what is under test is the loop, not learning; a fake clock ticks one second per
@@ -14,13 +15,18 @@ import numpy as np
 import pytest
 from fake_log import Log
 
-from myoe_agent.core.agent import Agent
-from myoe_agent.core.config import load_config
-from myoe_agent.core.episode import column_dtype, column_shapes
-from myoe_agent.core.learner_loop import LearnerLoop, LearnerSettings, ResumeError, open_agent
+from myoe_agent.core.conf.config import load_config
+from myoe_agent.core.data.episode import column_dtype, column_shapes
+from myoe_agent.core.loops.learner_loop import (
+    LearnerLoop,
+    LearnerSettings,
+    ResumeError,
+    open_agent,
+)
 from myoe_agent.core.replay.chunks import Chunk
 from myoe_agent.core.replay.server import ReplayConfig, ReplayService
-from myoe_agent.core.update_batches import service_sample
+from myoe_agent.core.runtime.agent import Agent
+from myoe_agent.core.runtime.update_batches import service_sample
 from myoe_robot_interface.spec import RobotSpec
 
 SPEC = RobotSpec("fake", "reach", state_dim=3, action_dim=2, action_low=(-1.0, -1.0),

@@ -17,7 +17,7 @@ import pytest
 import rclpy
 from rclpy.parameter import Parameter
 
-from myoe_agent.core.agent import Agent
+from myoe_agent.core.runtime.agent import Agent
 from myoe_agent.nodes.learner import LearnerNode
 from myoe_agent.nodes.replay_server import ReplayServerNode
 from myoe_lab.expert_demos import prepare_demos

@@ -5,9 +5,9 @@ import csv
 import pytest
 import torch
 
-from myoe_agent.core import weights_codec
-from myoe_agent.core.checkpoint_dir import CheckpointDir
-from myoe_agent.core.metrics_log import MetricsLog, RateMeter, format_duration
+from myoe_agent.core.data.checkpoint_dir import CheckpointDir
+from myoe_agent.core.runtime import weights_codec
+from myoe_agent.core.runtime.metrics_log import MetricsLog, RateMeter, format_duration
 
 
 def test_weights_round_trip_and_refusals():

@@ -1,6 +1,6 @@
-"""Episodes in this process (core/local_runner.py) are the graph actor's: the ActorLoop's eval
-schedule, its drawn actions kept while the env steps with them clipped, whole episodes handed to
-the sink (train ones; eval ones only when stored), the first reset seeded; a scripted expert
+"""Episodes in this process (core/loops/local_runner.py) are the graph actor's: the ActorLoop's
+eval schedule, its drawn actions kept while the env steps with them clipped, whole episodes handed
+to the sink (train ones; eval ones only when stored), the first reset seeded; a scripted expert
 keeps what the robot received; N envs in lockstep go through the same loop's batch path."""
 
 from __future__ import annotations
@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from myoe_agent.core.actor_loop import ActorSettings
-from myoe_agent.core.episode import validate
-from myoe_agent.core.local_runner import BatchRunner, LocalRunner, expert_episode
+from myoe_agent.core.data.episode import validate
+from myoe_agent.core.loops.actor_loop import ActorSettings
+from myoe_agent.core.loops.local_runner import BatchRunner, LocalRunner, expert_episode
 from myoe_sim_bridge.env_batch import EnvBatch
 from myoe_sim_bridge.envs.point_mass import PointMassEnv, PointMassExpert
 

@@ -239,19 +239,39 @@ def test_robot_side_packages_do_not_import_torch(package):
 
 def test_the_checks_see_what_they_look_for():
     """The scanner on known facts of this tree, so a broken scanner cannot pass the checks."""
-    assert "myoe_agent.core.agent" in modules()
-    assert any(package_of(n) == "torch" for n, _, eager in imports("myoe_agent.core.agent")
-               if eager)
+    assert "myoe_agent.core.runtime.agent" in modules()
+    assert any(package_of(n) == "torch"
+               for n, _, eager in imports("myoe_agent.core.runtime.agent") if eager)
     assert "rclpy" in checked_names() and "myoe_msgs" in checked_names()
     assert {"myoe_agent", "myoe_sim_bridge"} <= project_edges()["myoe_lab"]
-    assert {"myoe_agent", "myoe_agent.core", "myoe_agent.core.presets"} <= eager_closure(
-        ["myoe_agent.core.agent"])  # the packages' __init__ and what config.py imports
+    assert {"myoe_agent", "myoe_agent.core", "myoe_agent.core.conf.presets"} <= eager_closure(
+        ["myoe_agent.core.runtime.agent"])  # the packages' __init__ and what config.py imports
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) == []
     assert "myoe_lab.run_record" in module_edges()["myoe_lab.in_process_run"]
-    assert "myoe_agent.core.config" not in module_edges()["myoe_agent.core.config_checks"]
-    assert "myoe_agent.core.config" in {as_module(n) for n, _, _ in
-                                        imports("myoe_agent.core.config_checks")}
+    checks, config = "myoe_agent.core.conf.config_checks", "myoe_agent.core.conf.config"
+    assert config not in module_edges()[checks]  # an import for annotations only
+    assert config in {as_module(n) for n, _, _ in imports(checks)}
+
+
+# myoe_agent.core's sub-packages, bottom floor first: a module imports only its own floor and
+# those below (annotations aside), and no module lies in core/ itself.
+CORE_FLOORS = ("conf", "data", "model", "replay", "runtime", "loops")
+
+
+def core_floor(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[2] if parts[:2] == ["myoe_agent", "core"] and len(parts) > 2 else None
+
+
+def test_cores_floors_import_only_downward():
+    core = [m for m in modules() if core_floor(m) is not None]
+    assert {core_floor(m) for m in core} == set(CORE_FLOORS)  # every module on a floor
+    up = sorted(f"{m} imports {dep}" for m in core for dep in module_edges()[m]
+                if core_floor(dep) is not None
+                and CORE_FLOORS.index(core_floor(dep)) > CORE_FLOORS.index(core_floor(m)))
+    assert up == []
+    assert "myoe_agent.core.model.qmop_ssm" in core  # the check sees the tree
 
 
 MAX_LINES = 400  # a module longer than this holds more than one idea (issue 32)

@@ -5,11 +5,11 @@ import warnings
 import pytest
 import torch
 
-from myoe_agent.core import precision
-from myoe_agent.core.agent import Agent
-from myoe_agent.core.config import config_hash, load_config
-from myoe_agent.core.networks import norm_layer
-from myoe_agent.core.precision import cpu_description, resolve_autocast
+from myoe_agent.core.conf.config import config_hash, load_config
+from myoe_agent.core.model import precision
+from myoe_agent.core.model.networks import norm_layer
+from myoe_agent.core.model.precision import cpu_description, resolve_autocast
+from myoe_agent.core.runtime.agent import Agent
 from myoe_lab.synthetic import random_batch
 from myoe_sim_bridge.envs.point_mass import PointMassEnv
 

@@ -9,9 +9,9 @@ from test_core_agent import SPEC
 from test_core_config import differing_fields
 from test_core_preference_regret import H, N, ProbeReward, trajectory
 
-from myoe_agent.core.agent import Agent
-from myoe_agent.core.config import RECIPES, load_config
-from myoe_agent.core.preference_regret import RegretScale, latent_regret
+from myoe_agent.core.conf.config import RECIPES, load_config
+from myoe_agent.core.model.preference_regret import RegretScale, latent_regret
+from myoe_agent.core.runtime.agent import Agent
 from myoe_lab.synthetic import random_batch
 from myoe_sim_bridge.envs.point_mass import PointMassEnv
 

@@ -1,4 +1,4 @@
-"""The regret probe (core/regret_probe.py): a preference prior driven by the imagined actions
+"""The regret probe (core/model/regret_probe.py): a preference prior driven by the imagined actions
 (preference_core "shared", eq. 2's one core) makes r^p and the regret move with the actions; the
 separate core's r^p cannot, by construction; the re-roll reproduces the imagination; the policy's
 reading of s^p is seen where it reads s^p and nowhere else."""
@@ -8,9 +8,9 @@ import torch
 from test_core_preference_regret import ProbeReward
 from torch import nn
 
-from myoe_agent.core.agent import Agent
-from myoe_agent.core.config import load_config
-from myoe_agent.core.regret_probe import QUANTITIES, probe_batch
+from myoe_agent.core.conf.config import load_config
+from myoe_agent.core.model.regret_probe import QUANTITIES, probe_batch
+from myoe_agent.core.runtime.agent import Agent
 from myoe_lab.synthetic import random_batch
 from myoe_sim_bridge.envs.point_mass import PointMassEnv
 

@@ -4,7 +4,7 @@ and the start, end and gain per variant."""
 import csv
 import json
 
-from myoe_agent.core.config import config_hash, load_config
+from myoe_agent.core.conf.config import config_hash, load_config
 from myoe_lab import regret_table
 
 

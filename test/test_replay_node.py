@@ -11,7 +11,7 @@ from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
 
 from myoe_agent import tensor_conversions
-from myoe_agent.core.labels import preference_labels
+from myoe_agent.core.data.labels import preference_labels
 from myoe_agent.nodes.replay_server import ReplayServerNode
 from myoe_lab.bench_replay import bench_spec, chunks_of, synthetic_episode
 from myoe_robot_interface import conversions

@@ -7,8 +7,8 @@ import time
 import numpy as np
 import pytest
 
-from myoe_agent.core.episode_io import save_episode
-from myoe_agent.core.labels import label_episode, preference_labels
+from myoe_agent.core.data.episode_io import save_episode
+from myoe_agent.core.data.labels import label_episode, preference_labels
 from myoe_agent.core.replay import Chunk, ReplayConfig, ReplayError, ReplayService
 from myoe_lab.bench_replay import bench_spec, chunks_of, synthetic_episode
 

@@ -10,7 +10,7 @@ import logging
 import numpy as np
 import pytest
 
-from myoe_agent.core import episode_io
+from myoe_agent.core.data import episode_io
 from myoe_agent.core.replay import CorruptFileError, DirectoryError, ReplayConfig, ReplayService
 from myoe_lab.bench_replay import bench_spec, chunks_of, synthetic_episode
 

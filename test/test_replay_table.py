@@ -4,7 +4,7 @@ uniform starts, padding of short episodes, and gathering across the ring's wrap.
 import numpy as np
 import pytest
 
-from myoe_agent.core.labels import label_episode
+from myoe_agent.core.data.labels import label_episode
 from myoe_agent.core.replay.columns import RingColumns, row_bytes
 from myoe_agent.core.replay.sampler import choose_starts, sample_sequences
 from myoe_agent.core.replay.server import replay_layout

@@ -23,7 +23,7 @@ from myoe_msgs.msg import EpisodeResult, Observation, PolicyWeights
 from myoe_msgs.srv import Stats
 from std_msgs.msg import Bool
 
-from myoe_agent.core.episode_io import load_episode
+from myoe_agent.core.data.episode_io import load_episode
 from myoe_agent.tools import bringup, launch
 from myoe_robot_interface import qos
 

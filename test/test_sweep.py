@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from myoe_agent.core.config import load_config
+from myoe_agent.core.conf.config import load_config
 from myoe_lab import evaluate, sweep, sweep_grid
 from myoe_lab.cell_lock import CellLock
 from myoe_lab.grid_yaml import load_grid_yaml

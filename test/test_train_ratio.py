@@ -1,4 +1,4 @@
-"""One train ratio (core/train_ratio.py): the agent config's runtime.train_ratio sets the
+"""One train ratio (core/conf/train_ratio.py): the agent config's runtime.train_ratio sets the
 in-process runner's updates per env step and, through the bringup, the graph's replay server's
 samples_per_insert; a bringup that gives the replay server another ratio is refused before any
 node starts, and a learner refuses (over DDS, before its first update) a replay server started
@@ -15,11 +15,11 @@ import yaml
 from fake_log import Log
 from rclpy.parameter import Parameter
 
-from myoe_agent.core import in_process as tl
-from myoe_agent.core.agent_choice import AgentChoice, make_agent
-from myoe_agent.core.learner_loop import LearnerLoop, LearnerSettings
-from myoe_agent.core.train_ratio import TrainRatioMismatch
-from myoe_agent.core.update_batches import service_sample
+from myoe_agent.core.conf.train_ratio import TrainRatioMismatch
+from myoe_agent.core.loops import in_process as tl
+from myoe_agent.core.loops.learner_loop import LearnerLoop, LearnerSettings
+from myoe_agent.core.runtime.agent_choice import AgentChoice, make_agent
+from myoe_agent.core.runtime.update_batches import service_sample
 from myoe_agent.nodes.learner import LearnerNode
 from myoe_agent.nodes.replay_server import ReplayServerNode
 from myoe_agent.tools import launch

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 import torch
 
-from myoe_agent.core import twohot
-from myoe_agent.core.agent import Agent
-from myoe_agent.core.config import PRESETS, RECIPES, load_config
-from myoe_agent.core.returns import replay_returns
-from myoe_agent.core.scalar_heads import MSEHead, TwoHotHead
+from myoe_agent.core.conf.config import PRESETS, RECIPES, load_config
+from myoe_agent.core.model import twohot
+from myoe_agent.core.model.returns import replay_returns
+from myoe_agent.core.model.scalar_heads import MSEHead, TwoHotHead
+from myoe_agent.core.runtime.agent import Agent
 from myoe_lab.synthetic import random_batch
 from myoe_robot_interface.spec import RobotSpec
 

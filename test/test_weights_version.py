@@ -1,11 +1,11 @@
-"""core.weights_version: the published weights' version goes on across learner processes of one
-run directory, counts in memory without one, and refuses a file that holds no version."""
+"""core.runtime.weights_version: the published weights' version goes on across learner processes
+of one run directory, counts in memory without one, and refuses a file that holds no version."""
 
 from __future__ import annotations
 
 import pytest
 
-from myoe_agent.core.weights_version import FILE_NAME, WeightsVersion
+from myoe_agent.core.runtime.weights_version import FILE_NAME, WeightsVersion
 
 
 def test_the_count_goes_on_in_the_same_run_directory(tmp_path):

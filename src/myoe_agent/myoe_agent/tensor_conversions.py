@@ -14,7 +14,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from myoe_msgs.msg import EpisodeChunk, NamedTensor
 
-from myoe_agent.core.episode import Episode
+from myoe_agent.core.data.episode import Episode
 from myoe_robot_interface.conversions import ConversionError
 
 # Only plain numeric dtypes cross the wire: no object arrays, nothing that runs code.

@@ -75,9 +75,9 @@ def variant_config(variant: dict[str, Any] | None,
 def run_cell(s: dict[str, Any], variant: str, task: str, seed: int) -> dict[str, Any]:
     import torch
 
-    from myoe_agent.core.agent import Agent
-    from myoe_agent.core.config import load_config
-    from myoe_agent.core.local_runner import agent_episode
+    from myoe_agent.core.conf.config import load_config
+    from myoe_agent.core.loops.local_runner import agent_episode
+    from myoe_agent.core.runtime.agent import Agent
     from myoe_lab.bc_floor import EVAL_SEED_OFFSET
     from myoe_lab.train_online import train_online
     from myoe_sim_bridge.envs.registry import make_env

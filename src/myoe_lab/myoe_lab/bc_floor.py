@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from myoe_agent.core import episode_io
+from myoe_agent.core.data import episode_io
 
 EVAL_SEED_OFFSET = 10_000  # eval episodes draw goals from a stream the demos never used
 CSV_FIELDS = ("robot", "task", "noise", "seed", "demos", "demo_successes", "demo_steps",

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from myoe_agent.core.metrics_log import format_duration
+from myoe_agent.core.runtime.metrics_log import format_duration
 
 STATE_PRESETS = ("tiny", "cpu")
 PIXEL_PRESETS = ("pixels_cpu", "paper_12m")
@@ -75,7 +75,7 @@ class Report:
 def header(report: Report, args: argparse.Namespace) -> None:
     import torch
 
-    from myoe_agent.core.precision import cpu_description
+    from myoe_agent.core.model.precision import cpu_description
     from myoe_lab.run_record import git_commit
 
     gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "no GPU"
@@ -193,8 +193,8 @@ def pixel_row(size: int, args: argparse.Namespace) -> tuple[float, float, float]
     """pixels_cpu with one size x size camera: updates/s, act p50 and p99 (ms)."""
     import torch
 
-    from myoe_agent.core.agent import Agent
-    from myoe_agent.core.config import load_config
+    from myoe_agent.core.conf.config import load_config
+    from myoe_agent.core.runtime.agent import Agent
     from myoe_lab.synthetic import random_batch
     from myoe_robot_interface.spec import RobotSpec
 

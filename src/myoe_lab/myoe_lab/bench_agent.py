@@ -37,11 +37,11 @@ def run_one(args: argparse.Namespace) -> dict:
     import numpy as np
     import torch
 
-    from myoe_agent.core.agent import Agent
-    from myoe_agent.core.config import load_config
-    from myoe_agent.core.keep_freed_memory import keep_freed_memory
+    from myoe_agent.core.conf.config import load_config
+    from myoe_agent.core.runtime.agent import Agent
+    from myoe_agent.core.runtime.keep_freed_memory import keep_freed_memory
     from myoe_lab.synthetic import random_batch
-    keep_freed_memory()  # as the learner's process does (core.learner_loop)
+    keep_freed_memory()  # as the learner's process does (core.loops.learner_loop)
     torch.set_num_threads(args.threads)
     overrides = dict(_parse_set(args.set))
     if args.batch:
@@ -152,7 +152,7 @@ def main(argv: list[str] | None = None) -> None:
         print("RESULT " + json.dumps(run_one(args)), flush=True)
         return
     if not args.json:
-        from myoe_agent.core.precision import cpu_description
+        from myoe_agent.core.model.precision import cpu_description
         print(f"cpu: {cpu_description()}", flush=True)
     for preset in args.presets:
         cmd = [sys.executable, "-m", "myoe_lab.bench_agent", "--preset", preset]

@@ -36,10 +36,10 @@ def inprocess_steps_per_s(robot: str, task: str, preset: str, steps: int,
                           episode_steps: int, num_envs: int = 1) -> float:
     """Env steps/s of one process stepping `num_envs` envs (a batch of them, one for N = 1)
     and acting on them through the graph actor's loop (eval mode, nothing stored)."""
-    from myoe_agent.core.actor_loop import ActorSettings
-    from myoe_agent.core.agent import Agent
-    from myoe_agent.core.config import load_config
-    from myoe_agent.core.local_runner import BatchRunner
+    from myoe_agent.core.conf.config import load_config
+    from myoe_agent.core.loops.actor_loop import ActorSettings
+    from myoe_agent.core.loops.local_runner import BatchRunner
+    from myoe_agent.core.runtime.agent import Agent
     from myoe_sim_bridge.env_batch import EnvBatch
     from myoe_sim_bridge.envs.registry import make_env
 
@@ -164,9 +164,9 @@ def act_latency_ms(preset: str, cameras: tuple[str, ...], calls: int,
     actions: message decode plus agent.act (B = num_envs)."""
     from builtin_interfaces.msg import Time
 
-    from myoe_agent.core.actor_loop import acting_batch
-    from myoe_agent.core.agent import Agent
-    from myoe_agent.core.config import load_config
+    from myoe_agent.core.conf.config import load_config
+    from myoe_agent.core.loops.actor_loop import acting_batch
+    from myoe_agent.core.runtime.agent import Agent
     from myoe_robot_interface import conversions
     from myoe_robot_interface.spec import RobotSpec
 
@@ -261,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
     claim_domain_id()  # no other graph on this machine may join the measured one
     import torch
 
-    from myoe_agent.core.precision import cpu_description
+    from myoe_agent.core.model.precision import cpu_description
 
     torch.set_num_threads(1)  # the actor node is one process on one core in the graph too
     lines = [f"bench_graph: {args.robot} {args.task}, preset {args.preset}, "

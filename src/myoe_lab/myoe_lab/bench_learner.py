@@ -10,7 +10,7 @@ each, every other one successful, and five expert ones). Then, in one run:
   - in-process (the baseline): the agent of `--preset` (the learner's default recipe, without
     its pretraining: online updates are measured) trains on batches sampled in this process
     from a ReplayService on that directory, one update's batches as the learner takes them
-    (core.update_batches: a main batch with its demo sequences, a positive batch); measured
+    (core.runtime.update_batches: a main batch with its demo sequences, a positive batch); measured
     before and after each round of graph rows, their ratios are to the mean of the two;
   - graph: a replay_server and a learner process (started as bringup starts them; the replay's
     ratio is off, as no actor inserts) over DDS on loopback, once per prefetch depth; updates/s
@@ -65,10 +65,10 @@ def inprocess_updates_per_s(spec: RobotSpec, directory: str, preset: str,
 
     import torch
 
-    from myoe_agent.core.agent import Agent
-    from myoe_agent.core.config import load_config
-    from myoe_agent.core.demo_mix import demo_rows
-    from myoe_agent.core.update_batches import ReplayBatches
+    from myoe_agent.core.conf.config import load_config
+    from myoe_agent.core.runtime.agent import Agent
+    from myoe_agent.core.runtime.demo_mix import demo_rows
+    from myoe_agent.core.runtime.update_batches import ReplayBatches
 
     torch.set_num_threads(1)
     service = ReplayService(spec, directory, ReplayConfig(samples_per_insert=0))
@@ -169,8 +169,8 @@ def run(say: Callable[[str], None], preset: str = "cpu", seconds: float = 30.0,
     """Measure and `say` the lines: `rounds` times the graph rows (one per depth) between two
     baselines, each row with its ratio to the mean of those two; then, over several rounds, the
     median ratio per depth. Returns the ratios per depth."""
-    from myoe_agent.core.config import load_config
-    from myoe_agent.core.precision import cpu_model
+    from myoe_agent.core.conf.config import load_config
+    from myoe_agent.core.model.precision import cpu_model
 
     spec = bench_spec(preset)  # bench_agent's robot, as the docstring says
     r = load_config(preset, overrides=OVERRIDES).runtime

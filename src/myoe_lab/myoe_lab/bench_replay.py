@@ -18,8 +18,8 @@ import time
 import numpy as np
 import psutil
 
-from myoe_agent.core.episode import Episode, column_dtype, column_shapes
-from myoe_agent.core.labels import label_episode
+from myoe_agent.core.data.episode import Episode, column_dtype, column_shapes
+from myoe_agent.core.data.labels import label_episode
 from myoe_agent.core.replay.chunks import Chunk
 from myoe_agent.core.replay.columns import row_bytes
 from myoe_agent.core.replay.sampler import sample_sequences

@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from myoe_agent.core import episode_io, labels
+from myoe_agent.core.data import episode_io, labels
 
 REPO_BAGS = "bags"
 
@@ -52,7 +52,7 @@ def prepare_demos(robot: str, task: str, out_dir: str | os.PathLike, count: int 
 
 def record_scripted(robot: str, task: str, out: Path, count: int, seed: int,
                     max_episode_steps: int, noise_std: float, cameras: tuple[str, ...]) -> None:
-    from myoe_agent.core.local_runner import expert_episode  # imports torch
+    from myoe_agent.core.loops.local_runner import expert_episode  # imports torch
     from myoe_sim_bridge.envs.registry import make_env
     from myoe_sim_bridge.experts.registry import make_expert
 

@@ -7,7 +7,7 @@ The same parts as the graph, called instead of messaged: the same demos (prepare
 shipped bags or the seeded scripted expert), the replay server's store and sampler
 (ReplayService, loading those demos as the node does), the learner's loop (LearnerLoop:
 pretraining on demo-only batches, then updates on main and positive batches), the agent built as
-the nodes build it (make_agent), the actor's own loop (core.local_runner over the ActorLoop:
+the nodes build it (make_agent), the actor's own loop (core.loops.local_runner over the ActorLoop:
 its episode buffer, drawn actions and eval schedule, a round of `eval_episodes` deterministic
 episodes after every `eval_interval` training episodes, on the training env), and
 the same results.csv and run.json (with learner_metrics.csv). What differs: acting and learning
@@ -41,7 +41,7 @@ METRICS_EVERY = 10  # training episodes between rows of learner_metrics.csv
 
 def episode_msg(end, version: int) -> types.SimpleNamespace:
     """What the actor would publish on episode_result for this episode (an EpisodeResult's
-    fields) from its core.actor_loop.EpisodeEnd; in one process the policy version is the
+    fields) from its core.loops.actor_loop.EpisodeEnd; in one process the policy version is the
     update count."""
     return types.SimpleNamespace(**{**dataclasses.asdict(end), "actor": ACTOR,
                                     "policy_version": version})
@@ -49,11 +49,11 @@ def episode_msg(end, version: int) -> types.SimpleNamespace:
 
 def run(p) -> tuple[Path, dict]:
     """Run the protocol `p` (protocol.Protocol) here; the run directory and run.json's summary."""
-    from myoe_agent.core import in_process as tl
-    from myoe_agent.core.actor_loop import ActorSettings
-    from myoe_agent.core.agent_choice import AgentChoice, make_agent
-    from myoe_agent.core.local_runner import LocalRunner
-    from myoe_agent.core.metrics_log import MetricsLog
+    from myoe_agent.core.loops import in_process as tl
+    from myoe_agent.core.loops.actor_loop import ActorSettings
+    from myoe_agent.core.loops.local_runner import LocalRunner
+    from myoe_agent.core.runtime.agent_choice import AgentChoice, make_agent
+    from myoe_agent.core.runtime.metrics_log import MetricsLog
     from myoe_lab.run_facts import PhaseClock, RunningCells, TimedActing, TimedEnv, machine_facts
     from myoe_lab.run_record import Progress, interrupt_on_signals, write_results
     from myoe_sim_bridge.envs.registry import make_env

@@ -29,7 +29,7 @@ import os
 import sys
 from pathlib import Path
 
-from myoe_agent.core.metrics_log import format_duration
+from myoe_agent.core.runtime.metrics_log import format_duration
 from myoe_lab import episode_log, evaluate
 from myoe_lab.report import bc_floor_cells
 from myoe_lab.sweep_grid import task_label

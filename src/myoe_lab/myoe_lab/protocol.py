@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from myoe_agent.core.presets import DEFAULT_RECIPE
+from myoe_agent.core.conf.presets import DEFAULT_RECIPE
 
 RUNNERS = ("graph", "in_process")  # in_process: myoe_lab.in_process_run
 

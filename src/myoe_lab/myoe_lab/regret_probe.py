@@ -5,7 +5,7 @@
 Reads a finished in-process cell that kept its model (protocol keep_model: agent.safetensors and
 replay/ in the run directory), samples `--batches` batches of the learner's batch size and
 sequence length from the replay's main table, imagines from each exactly as an update does
-(core/regret_probe.py) and prints a table of, per imagined step:
+(core/model/regret_probe.py) and prints a table of, per imagined step:
 
   r^o, r^p, r^p - r^o (eq. 9's regret) and D(p(s^p), p(s^o)) (regret_form latent): their mean,
   std within a batch, std of the batch means across batches, correlation with r^o, and
@@ -38,10 +38,10 @@ ROWS = {"reward_rep": "r^o", "reward_pref": "r^p", "regret_reward": "r^p - r^o",
 
 def probe_cell(cell: Path, batches: int = 8, seed: int = 0, perturb: float = 0.3) -> dict:
     """The probe's figures for one cell directory (see the module docstring)."""
-    from myoe_agent.core import checkpoint as ckpt
-    from myoe_agent.core.agent import Agent
-    from myoe_agent.core.in_process import in_process_replay
-    from myoe_agent.core.regret_probe import QUANTITIES, probe_batch
+    from myoe_agent.core.data import checkpoint as ckpt
+    from myoe_agent.core.loops.in_process import in_process_replay
+    from myoe_agent.core.model.regret_probe import QUANTITIES, probe_batch
+    from myoe_agent.core.runtime.agent import Agent
     from myoe_robot_interface.spec import RobotSpec
 
     model_file, replay_dir = cell / MODEL_FILE, cell / "replay"

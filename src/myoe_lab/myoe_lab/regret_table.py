@@ -33,7 +33,7 @@ WINDOW = 100  # the first and the last 100 eval episodes
 
 def cell_row(run_dir: Path) -> dict | None:
     """The summary row of one cell, or None when it did not finish."""
-    from myoe_agent.core.config import config_hash, load_config
+    from myoe_agent.core.conf.config import config_hash, load_config
     data = json.loads((run_dir / "run.json").read_text())
     if data.get("interrupted") or data.get("failed_node"):
         return None

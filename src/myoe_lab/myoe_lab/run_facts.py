@@ -65,7 +65,7 @@ class RunningCells:
 def machine_facts(precision: str, threads: int, concurrent_cells: int) -> dict:
     """run.json's `cpu`, `cpu_capability`, `precision` ("bf16" or "fp32"), `threads` (torch
     threads of the learning process) and `concurrent_cells`."""
-    from myoe_agent.core.precision import cpu_capability, cpu_model
+    from myoe_agent.core.model.precision import cpu_capability, cpu_model
     return {"cpu": cpu_model(), "cpu_capability": cpu_capability(),
             "precision": "bf16" if precision == "bf16" else "fp32", "threads": int(threads),
             "concurrent_cells": int(concurrent_cells)}
@@ -76,8 +76,8 @@ def config_precision(preset: str, agent: str, recipe: str, overrides_json: str,
     """The autocast the learner resolves for this config on this machine ("bf16"/"none")."""
     import json
 
-    from myoe_agent.core.config import load_config
-    from myoe_agent.core.precision import resolve_autocast
+    from myoe_agent.core.conf.config import load_config
+    from myoe_agent.core.model.precision import resolve_autocast
     config = load_config(preset, agent, json.loads(overrides_json or "{}"), recipe)
     return resolve_autocast(config.runtime.autocast, device)[0]
 

@@ -20,7 +20,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from myoe_agent.core.metrics_log import format_duration
+from myoe_agent.core.runtime.metrics_log import format_duration
 from myoe_lab import episode_log
 from myoe_lab.protocol import Protocol
 

@@ -47,8 +47,8 @@ from typing import Any
 
 import yaml
 
-from myoe_agent.core.metrics_log import format_duration
-from myoe_agent.core.presets import DEFAULT_RECIPE
+from myoe_agent.core.conf.presets import DEFAULT_RECIPE
+from myoe_agent.core.runtime.metrics_log import format_duration
 from myoe_agent.tools import launch
 from myoe_agent.tools.child_process import die_with_parent
 from myoe_lab.cell_lock import CellLock
@@ -200,7 +200,7 @@ def describe(grid: Grid, root: Path, planned: list[tuple[Cell, Protocol, str]],
     for cell, protocol, state in planned:
         note = ""
         if known_agents is not None and cell.agent not in known_agents:
-            note = "  (agent not in core.config.AGENTS yet: this run will fail)"
+            note = "  (agent not in core.conf.config.AGENTS yet: this run will fail)"
         rate = rates.get(cell.agent, default_rate)
         est = 0.0 if state == "done" else estimate_s(protocol, rate)
         todo += est
@@ -331,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
         grid = grid_from_args(args)
         root = Path(args.root) / grid.name
         if args.dry_run:
-            from myoe_agent.core.config import AGENTS
+            from myoe_agent.core.conf.config import AGENTS
 
             rates = {} if args.steps_per_s else measured_rates(root)
             print(describe(grid, root, plan(grid, root), args.steps_per_s or DEFAULT_STEPS_PER_S,

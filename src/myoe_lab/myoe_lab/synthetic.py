@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from myoe_agent.core.episode import Episode
+from myoe_agent.core.data.episode import Episode
 from myoe_robot_interface.spec import RobotSpec
 
 

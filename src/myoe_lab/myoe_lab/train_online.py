@@ -1,14 +1,14 @@
 """A small in-process online training loop: demos, acting, labelling, replay, updates, evaluation.
 
 For core tests, benchmarks and the ablation tool (the product runs the same steps as ROS nodes
-with the replay server). It runs the learner's own loop (core.learner_loop.LearnerLoop) over the
-replay server's own store (core.replay.ReplayService) in this process, in a temporary directory
-(core.in_process): every episode goes to the main table, successful and expert ones also to the
-positive table, batches are fixed-length sequences within episodes as the replay server samples
+with the replay server). It runs the learner's own loop (core.loops.learner_loop.LearnerLoop) over
+the replay server's own store (core.replay.ReplayService) in this process, in a temporary directory
+(core.loops.in_process): every episode goes to the main table, successful and expert ones also to
+the positive table, batches are fixed-length sequences within episodes as the replay server samples
 them, and each train step is one update on a main batch with its demo sequences (plus one on a
 positive batch when the config asks for it). The loop keeps the updates per env step of the
 config's train ratio exactly (LearnerLoop.owe / train_owed), whatever the machine's speed. Its
-episodes are the actor's (core.local_runner: the ActorLoop the actor node runs, with its eval
+episodes are the actor's (core.loops.local_runner: the ActorLoop the actor node runs, with its eval
 schedule).
 """
 
@@ -22,15 +22,15 @@ from collections.abc import Callable
 
 import numpy as np
 
-from myoe_agent.core.actor_loop import ActorSettings
-from myoe_agent.core.agent import Agent
-from myoe_agent.core.in_process import (
+from myoe_agent.core.loops.actor_loop import ActorSettings
+from myoe_agent.core.loops.in_process import (
     in_process_learner,
     in_process_replay,
     insert_episode,
     replay_sink,
 )
-from myoe_agent.core.local_runner import LocalRunner, expert_episode
+from myoe_agent.core.loops.local_runner import LocalRunner, expert_episode
+from myoe_agent.core.runtime.agent import Agent
 from myoe_robot_interface.env_api import Expert, SimEnv
 
 

@@ -48,7 +48,7 @@ class Expert(Protocol):
 
 
 def observation_row(obs: Obs) -> dict[str, Any]:
-    """An observation dict as one row of episode columns (core.episode): state, image/<cam>,
+    """An observation dict as one row of episode columns (core.data.episode): state, image/<cam>,
     goal, reward and flags."""
     row = {k: obs[k] for k in ("reward", "success", "is_first", "is_last", "is_terminal")}
     if obs.get("state") is not None:

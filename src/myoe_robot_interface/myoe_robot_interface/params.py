@@ -1,5 +1,5 @@
 """Parameter declaration with descriptors, and waiting for a robot's spec: what every node of the
-graph shares (the agent's parameters: `myoe_agent.core.agent_choice`)."""
+graph shares (the agent's parameters: `myoe_agent.core.runtime.agent_choice`)."""
 
 from __future__ import annotations
 

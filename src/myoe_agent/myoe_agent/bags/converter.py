@@ -1,5 +1,5 @@
-"""Bag -> episodes in the replay server's format (core/episode.py), checked against the
-robot's spec, labelled (core/labels.py) and written with core.episode_io.
+"""Bag -> episodes in the replay server's format (core/data/episode.py), checked against the
+robot's spec, labelled (core/data/labels.py) and written with core.data.episode_io.
 
 Each observation is paired with the action that answers it (same episode_id and step): row t
 of an episode is observation t plus action t (zeros on the last row). Messages are taken in
@@ -33,7 +33,7 @@ from myoe_agent.bags.errors import BagError
 from myoe_agent.bags.output import check_target, episode_name, write_output
 from myoe_agent.bags.reader import BagReader
 from myoe_agent.bags.typestore import ACTION, OBSERVATION
-from myoe_agent.core.episode import Episode
+from myoe_agent.core.data.episode import Episode
 from myoe_robot_interface.spec import RobotSpec
 
 # Fields that shape an episode: a bag that differs from the task's spec here cannot be used.
@@ -219,7 +219,7 @@ def read_episodes(bag: str | Path, spec: RobotSpec | None = None, *, is_expert: 
                   ) -> ConversionReport:
     """Convert one bag in memory; see the module docstring for what is checked. `cameras`
     keeps only those recorded cameras (() for state-only episodes)."""
-    from myoe_agent.core.labels import label_episode
+    from myoe_agent.core.data.labels import label_episode
 
     reader = BagReader(bag)
     recorded, spec, warnings = bag_spec(reader, spec)

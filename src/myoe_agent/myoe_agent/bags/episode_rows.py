@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from myoe_agent.bags.errors import BagError
-from myoe_agent.core.episode import Episode, EpisodeError, column_dtype, validate
+from myoe_agent.core.data.episode import Episode, EpisodeError, column_dtype, validate
 from myoe_robot_interface.spec import IMAGE_PREFIX, RobotSpec
 
 # How the recorder ended an episode early; the converter marks its last row is_last (a

@@ -199,8 +199,8 @@ def success(rows: dict[str, np.ndarray], window: Window, streams: dict[str, Stre
 def read_mapped(bag: str | Path, mapping: BagMapping, *, is_expert: bool = True,
                 progress: bool = True) -> ConversionReport:
     """Convert one bag of standard topics in memory, as the mapping says."""
-    from myoe_agent.core.episode import EpisodeError, validate
-    from myoe_agent.core.labels import label_episode
+    from myoe_agent.core.data.episode import EpisodeError, validate
+    from myoe_agent.core.data.labels import label_episode
 
     del progress  # decoding the mapped topics is the work; no bar for it yet
     reader = BagReader(bag)

@@ -43,7 +43,7 @@ def write_output(out: str | Path, episodes: Sequence[tuple[str, Any, dict[str, A
                  overwrite: bool, extra: Mapping[str, str] | None = None) -> list[Path]:
     """Write (file name, episode, metadata) triples and `extra` text files (name -> text) as
     the folder `out`, atomically; returns the episode paths in `out`."""
-    from myoe_agent.core.episode_io import save_episode
+    from myoe_agent.core.data.episode_io import save_episode
 
     out = Path(out)
     check_target(out, overwrite)

@@ -1,7 +1,7 @@
 """Actor node: runs the current policy on every observation of one robot and publishes the action;
 collects episodes for the replay server; picks up new weights from the learner between steps.
 What it decides (episodes, the eval schedule, weight swaps, reset retries, the stop) is
-core.actor_loop's; this node declares the parameters, converts messages and keeps the timers.
+core.loops.actor_loop's; this node declares the parameters, converts messages and keeps the timers.
 
 Interfaces (relative names follow the node's namespace, so one namespace holds one robot):
   sub  observation (myoe_msgs/Observation)        pub  action (myoe_msgs/Action)
@@ -12,7 +12,7 @@ Interfaces (relative names follow the node's namespace, so one namespace holds o
 A robot whose get_spec says num_envs N > 1 (a batched sim bridge) is answered in batches, one
 forward pass each (observation_batch in, action_batch out), and starts an env's next episode
 itself; the actor resets it only at the start. Both go through one flow (on_rows, over
-core.actor_loop's observe_batch); nodes/actor_io.py holds the two sets of topics.
+core.loops.actor_loop's observe_batch); nodes/actor_io.py holds the two sets of topics.
 
 A lockstep simulation's actor waits before each training reset while the learner lags the
 replay's train ratio (nodes/ratio_hold.py; parameter hold_for_learner); a robot with a control
@@ -33,8 +33,8 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from myoe_agent import tensor_conversions
-from myoe_agent.core.actor_loop import ActorLoop, ActorSettings
-from myoe_agent.core.agent_choice import AgentChoice, make_agent
+from myoe_agent.core.loops.actor_loop import ActorLoop, ActorSettings
+from myoe_agent.core.runtime.agent_choice import AgentChoice, make_agent
 from myoe_agent.nodes.actor_io import BatchIO, SingleIO
 from myoe_agent.nodes.ratio_hold import RatioHold, check_setting, holds_for_learner
 from myoe_agent.nodes.settings import declare_settings
@@ -45,7 +45,8 @@ from myoe_robot_interface.spec import RobotSpec
 
 
 class ActorNode(Node):
-    """One actor for one robot; see the module docstring. The decisions are core.actor_loop's."""
+    """One actor for one robot; see the module docstring. The decisions are
+    core.loops.actor_loop's."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__("actor", **kwargs)

@@ -1,6 +1,6 @@
 """The actor's robot topics, for a robot of one env or of N (a sim bridge with num_envs N):
 each turns what comes into episode rows for the node's one flow (ActorNode.on_rows, over
-core.actor_loop's observe_batch) and publishes its answer.
+core.loops.actor_loop's observe_batch) and publishes its answer.
 
   one env:  sub  observation (myoe_msgs/Observation)        pub  action (myoe_msgs/Action)
   N envs:   sub  observation_batch (myoe_msgs/ObservationBatch)

@@ -6,10 +6,10 @@ With the demo bootstrap (config runtime.pretrain_updates, runtime.demo_fraction)
 with a pretraining phase on demo-only batches (the replay's "expert" table) and publishes its
 first weights after it (actors wait for them); every main batch then carries demo sequences.
 
-The training is core.learner_loop's; this node declares the parameters, samples over DDS,
+The training is core.loops.learner_loop's; this node declares the parameters, samples over DDS,
 publishes the weights and serves stats. Training runs in a thread of its own; the executor keeps
 serving ROS meanwhile. The batches of the next `prefetch_depth` updates are sampled in another
-thread while one update trains (core.prefetch; 0: sampled between updates).
+thread while one update trains (core.runtime.prefetch; 0: sampled between updates).
   cli  replay/sample, replay/stats        pub  policy_weights (myoe_msgs/PolicyWeights)
   cli  get_spec (the robot, or spec_file) srv  learner/stats (myoe_msgs/Stats)
 """
@@ -30,10 +30,15 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from myoe_agent import tensor_conversions
-from myoe_agent.core import weights_codec
-from myoe_agent.core.agent_choice import AgentChoice, make_agent
-from myoe_agent.core.learner_loop import LearnerLoop, LearnerSettings, ResumeError, open_agent
-from myoe_agent.core.train_ratio import TrainRatioMismatch
+from myoe_agent.core.conf.train_ratio import TrainRatioMismatch
+from myoe_agent.core.loops.learner_loop import (
+    LearnerLoop,
+    LearnerSettings,
+    ResumeError,
+    open_agent,
+)
+from myoe_agent.core.runtime import weights_codec
+from myoe_agent.core.runtime.agent_choice import AgentChoice, make_agent
 from myoe_agent.nodes.settings import declare_settings
 from myoe_agent.nodes.thread_call import call_from_thread
 from myoe_robot_interface import params, qos
@@ -126,7 +131,7 @@ class LearnerNode(Node):
         return tensor_conversions.tensors_to_arrays(answer.batch.tensors), ""
 
     def publish_weights(self, out) -> None:
-        """The loop's weights sink: one core.learner_loop.WeightsOut as a message."""
+        """The loop's weights sink: one core.loops.learner_loop.WeightsOut as a message."""
         msg = PolicyWeights(version=out.version, learner_step=out.learner_step,
                             config_hash=out.config_hash, checksum=out.checksum,
                             format=weights_codec.FORMAT, payload=out.payload)

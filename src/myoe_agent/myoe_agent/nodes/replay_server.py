@@ -30,9 +30,9 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 
 from myoe_agent import tensor_conversions
-from myoe_agent.core.labels import LabelConfig
+from myoe_agent.core.conf.settings import setting
+from myoe_agent.core.data.labels import LabelConfig
 from myoe_agent.core.replay import Chunk, ReplayConfig, ReplayError, ReplayService
-from myoe_agent.core.settings import setting
 from myoe_agent.nodes.settings import declare_settings
 from myoe_robot_interface import params
 from myoe_robot_interface.run_node import run_node
@@ -42,7 +42,7 @@ from myoe_robot_interface.spec import RobotSpec
 @dataclasses.dataclass(frozen=True)
 class ReplayNodeSettings:
     """The node's own parameters (the replay's are core.replay.ReplayConfig's fields, the
-    labels' core.labels.LabelConfig's as label_<field>; demo_paths is a string array)."""
+    labels' core.data.labels.LabelConfig's as label_<field>; demo_paths is a string array)."""
 
     directory: str = setting("runs/default/replay", "replay storage directory (created; "
                              "relative paths from the working directory)")

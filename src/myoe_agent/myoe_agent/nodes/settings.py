@@ -1,4 +1,4 @@
-"""One read-only ROS parameter per field of a core settings dataclass (core.settings)."""
+"""One read-only ROS parameter per field of a core settings dataclass (core.conf.settings)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from typing import Any
 
 from rclpy.node import Node
 
-from myoe_agent.core.settings import describe
+from myoe_agent.core.conf.settings import describe
 from myoe_robot_interface import params
 
 

@@ -47,8 +47,8 @@ from typing import Any
 import yaml
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
-from myoe_agent.core.agent_choice import AgentChoice
-from myoe_agent.core.train_ratio import TrainRatioMismatch, graph_replay_ratio
+from myoe_agent.core.conf.train_ratio import TrainRatioMismatch, graph_replay_ratio
+from myoe_agent.core.runtime.agent_choice import AgentChoice
 from myoe_agent.tools.child_process import die_with_parent
 
 SECTIONS = ("run_dir", "num_actors", "num_envs", "agent", "robot", "actor", "replay_server",
@@ -316,7 +316,7 @@ def normalise(config: dict[str, Any]) -> dict[str, Any]:
 
 def replay_train_ratio(agent: dict[str, Any], given: float | None) -> float:
     """The replay server's samples_per_insert: the agent config's runtime.train_ratio (the one
-    train ratio, core.train_ratio), or `given` when it agrees or is 0 (no ratio)."""
+    train ratio, core.conf.train_ratio), or `given` when it agrees or is 0 (no ratio)."""
     try:
         ratio = AgentChoice.from_mapping(agent).config().runtime.train_ratio
         return graph_replay_ratio(ratio, given)

@@ -1,7 +1,7 @@
 """Episode chunks as they arrive from actors: checks, and the buffer of unfinished episodes.
 
 An actor sends an episode as chunks 0, 1, ..., the last with is_final. Each chunk must carry
-exactly the columns of core/episode.py for the robot's spec (no label columns: the replay
+exactly the columns of core/data/episode.py for the robot's spec (no label columns: the replay
 labels episodes itself), with the spec's shapes and dtypes, finite values, and flags that fit
 its place in the episode (is_first on row 0 of chunk 0 only; is_last and is_terminal only on
 the last row of the final chunk). Chunks of one episode must come in order; a new chunk 0 for
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from myoe_agent.core.episode import LABEL_KEYS, Episode, EpisodeError, concatenate, validate
+from myoe_agent.core.data.episode import LABEL_KEYS, Episode, EpisodeError, concatenate, validate
 from myoe_agent.core.replay.errors import ChunkError
 from myoe_robot_interface.spec import RobotSpec
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import dataclasses
 
-from myoe_agent.core.config import RuntimeConfig
-from myoe_agent.core.labels import LabelConfig
-from myoe_agent.core.settings import setting
+from myoe_agent.core.conf.config import RuntimeConfig
+from myoe_agent.core.conf.settings import setting
+from myoe_agent.core.data.labels import LabelConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -18,7 +18,7 @@ class ReplayConfig:
                             "episodes)", low=1)
     positive_capacity: int = setting(500_000, "positive table capacity in steps (experts kept "
                                      "on top)", low=1)
-    # the agent config's by default: one train ratio (core.train_ratio)
+    # the agent config's by default: one train ratio (core.conf.train_ratio)
     samples_per_insert: float = setting(RuntimeConfig.train_ratio, "train ratio: sampled "
                                         "steps per inserted step, the agent's "
                                         "runtime.train_ratio (0: no limit)", low=0.0)

@@ -1,4 +1,5 @@
-"""Expert demonstrations for the replay: episode files (core.episode_io) named by `demo_paths`.
+"""Expert demonstrations for the replay: episode files (core.data.episode_io) named by
+`demo_paths`.
 
 A path is a file or a directory (searched recursively for *.safetensors). Every demonstration
 must be a complete episode of the robot's spec; label columns it may carry are dropped (the
@@ -12,8 +13,8 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
-from myoe_agent.core.episode import LABEL_KEYS, Episode, EpisodeError, validate
-from myoe_agent.core.episode_io import EpisodeFileError, load_episode
+from myoe_agent.core.data.episode import LABEL_KEYS, Episode, EpisodeError, validate
+from myoe_agent.core.data.episode_io import EpisodeFileError, load_episode
 from myoe_agent.core.replay.errors import ReplayError
 from myoe_robot_interface.spec import RobotSpec
 

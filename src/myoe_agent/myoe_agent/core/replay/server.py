@@ -4,7 +4,7 @@ The replay_server node wraps one ReplayService. What it does:
 
 - insert(chunk): checks the chunk (chunks.py), writes it to disk, and only then acknowledges.
   A chunk that is not final is kept in pending/ (storage.py) and in memory. The final chunk
-  completes the episode: it is labelled (core.labels), written as one file, put in the "main"
+  completes the episode: it is labelled (core.data.labels), written as one file, put in the "main"
   table and, when successful or expert, in the "positive" table; then the pending chunks are
   removed. Eval-mode chunks are checked and counted, never stored (the paper scores
   non-learning episodes apart; the actor sends them only when told to).
@@ -41,8 +41,14 @@ from typing import Any
 
 import numpy as np
 
-from myoe_agent.core.episode import Episode, EpisodeError, column_dtype, column_shapes, validate
-from myoe_agent.core.labels import is_positive, label_episode
+from myoe_agent.core.data.episode import (
+    Episode,
+    EpisodeError,
+    column_dtype,
+    column_shapes,
+    validate,
+)
+from myoe_agent.core.data.labels import is_positive, label_episode
 from myoe_agent.core.replay.chunks import Chunk, ChunkAssembler, validate_chunk
 from myoe_agent.core.replay.columns import Layout, row_bytes
 from myoe_agent.core.replay.config import ReplayConfig

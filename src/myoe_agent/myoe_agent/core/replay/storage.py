@@ -5,7 +5,7 @@ Layout (one directory per run):
   spec.json                  the robot spec the files were written for (a server with another
                              spec refuses the directory)
   episodes/ep-<seq>-<tables>.safetensors
-                             one labelled episode per file (core.episode_io: atomic write,
+                             one labelled episode per file (core.data.episode_io: atomic write,
                              fsync, sha256). <seq> is the replay's 12-digit sequence number
                              (FIFO order); <tables> is "main", "positive" or "main-positive":
                              the tables holding it. An episode evicted from one table is
@@ -36,8 +36,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from myoe_agent.core.episode import Episode, EpisodeError, column_shapes, validate
-from myoe_agent.core.episode_io import EpisodeFileError, load_episode, save_episode
+from myoe_agent.core.data.episode import Episode, EpisodeError, column_shapes, validate
+from myoe_agent.core.data.episode_io import EpisodeFileError, load_episode, save_episode
 from myoe_agent.core.replay.errors import CorruptFileError, DirectoryError, StorageError
 from myoe_robot_interface.spec import RobotSpec
 

@@ -15,7 +15,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from myoe_agent.core.episode import Episode, length
+from myoe_agent.core.data.episode import Episode, length
 from myoe_agent.core.replay.columns import GrowColumns, Layout, RingColumns
 
 
