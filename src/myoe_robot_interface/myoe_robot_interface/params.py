@@ -76,11 +76,16 @@ class SpecWaiter:
         self.timer = node.create_timer(period, self._poll, callback_group=callback_group)
 
     def _poll(self) -> None:
+        if self.future is not None and self.future.done():
+            self._answered(self.future)
+            return
         self.waited += self.period
         if self.future is None:
             if self.client.service_is_ready():
+                # answered in this timer's next tick: a timer cancelled from another callback
+                # while a multi-threaded executor holds it ready fails that executor's take
+                # ("timer is canceled"); cancelled in its own callback it cannot be
                 self.future = self.client.call_async(GetSpec.Request())
-                self.future.add_done_callback(self._answered)
             elif abs(self.waited % 5.0) < self.period / 2:
                 self.node.get_logger().info(
                     f"waiting for the robot's {self.client.srv_name} service "

@@ -73,7 +73,10 @@ class RatioHold:
         self._poll()
 
     def _poll(self) -> None:
-        if not self._then or self._future is not None:
+        if not self._then:  # released: the timer stops itself (see _answered)
+            self.timer.cancel()
+            return
+        if self._future is not None:
             return
         if self.in_flight() > 0:  # the last episode must be counted before we ask
             return
@@ -97,8 +100,10 @@ class RatioHold:
             if held >= LOG_EVERY_S:
                 self.node.get_logger().info(f"rate limiter released the actor after "
                                             f"{held:.0f} s")
+        # the timer is not cancelled here: cancelled from another callback while a
+        # multi-threaded executor holds it ready, its take fails ("timer is canceled"); its
+        # next tick, with nothing waiting, cancels it
         waiting, self._then = self._then, []
-        self.timer.cancel()
         for then in waiting:
             then()
 
