@@ -22,12 +22,13 @@ class TrainRatioMismatch(ValueError):
     """The replay server limits sampling to another ratio than the learner's config."""
 
 
-def replay_ratio_problem(config_ratio: float, replay_ratio: float) -> str | None:
-    """Why a learner of `config_ratio` must not train against a replay server whose
+def replay_ratio_problem(config_ratio: float, replay_ratio: float,
+                         whose: str = "this learner's") -> str | None:
+    """Why `whose` config of `config_ratio` must not train against a replay server whose
     samples_per_insert is `replay_ratio`; None when they agree or the replay has no ratio (0)."""
     if replay_ratio == 0 or math.isclose(config_ratio, replay_ratio, rel_tol=1e-9):
         return None
-    return (f"the replay server's samples_per_insert is {replay_ratio:g} but this learner's "
+    return (f"the replay server's samples_per_insert is {replay_ratio:g} but {whose} "
             f"runtime.train_ratio is {config_ratio:g}: the graph would train at one ratio and "
             f"the in-process runner at another; {HOW_TO_SET}")
 
@@ -37,7 +38,7 @@ def graph_replay_ratio(config_ratio: float, given: float | None) -> float:
     `given` when it agrees or is 0 (no ratio); TrainRatioMismatch when it differs."""
     if given is None:
         return float(config_ratio)
-    problem = replay_ratio_problem(config_ratio, float(given))
+    problem = replay_ratio_problem(config_ratio, float(given), whose="the agent's")
     if problem is not None:
-        raise TrainRatioMismatch(problem.replace("this learner's", "the agent's"))
+        raise TrainRatioMismatch(problem)
     return float(given)

@@ -53,6 +53,7 @@ class LocalRunner:
             raise ValueError("a LocalRunner keeps whole episodes (chunk_length 0)")
         self.env, self.acting, self.on_chunk = env, acting, on_chunk
         self.store_eval = settings.store_eval_episodes
+        self.see = getattr(acting, "see", None)  # ExpertActing reads the env's observation
         # the loop hands over every episode, eval ones too: Finished has the columns of each
         self.actor = ActorLoop(acting, env.spec,
                                dataclasses.replace(settings, store_eval_episodes=True), log)
@@ -82,21 +83,21 @@ class LocalRunner:
     def _run(self, obs: Obs) -> Finished:
         episode_id, self.next_id = self.next_id, self.next_id + 1
         for step in itertools.count():
-            see = getattr(self.acting, "see", None)
-            if see is not None:
-                see(obs)
+            if self.see is not None:
+                self.see(obs)
             out = self.actor.observe(observation_row(obs), episode_id, step)
             if out is None:
                 raise EpisodeError(f"the env's observation {episode_id}/{step} was refused")
-            for chunk in out.chunks:  # one, the final: whole episodes
-                columns = chunk.columns
-                if self.on_chunk is not None and (chunk.mode == "train" or self.store_eval):
-                    self.on_chunk(chunk)
-                self.actor.insert_answered(True)
-            if out.ended is not None:
-                return Finished(out.ended, columns)
+            deliver(self.actor, out.chunks, self._sink)
+            if out.ended is not None:  # its one chunk, the final: whole episodes
+                return Finished(out.ended, out.chunks[-1].columns)
             obs = self.env.step(out.action)
         raise AssertionError("itertools.count() ended")
+
+    def _sink(self, chunk: ChunkOut) -> None:
+        """on_chunk for train episodes, and eval ones only when the settings store them."""
+        if self.on_chunk is not None and (chunk.mode == "train" or self.store_eval):
+            self.on_chunk(chunk)
 
 
 class BatchRunner:
@@ -112,10 +113,11 @@ class BatchRunner:
         self.envs, self.on_chunk, self.seed = envs, on_chunk, seed
         self.actor = ActorLoop(acting, envs.spec, settings, log, num_envs=len(envs))
         self.ended: list[EpisodeEnd] = []
+        self._obs: list[Obs] | None = None  # the envs' current observations, once reset
 
     def run(self, steps: int) -> int:
         """Step every env until `steps` env steps are done (at least); how many were."""
-        obs = self.envs.reset(self.seed) if not self.envs.running else self._obs
+        obs = self.envs.reset(self.seed) if self._obs is None else self._obs
         done = 0
         while done < steps:
             keys = self.envs.keys
@@ -123,15 +125,21 @@ class BatchRunner:
                                            [k[0] for k in keys], [k[1] for k in keys])
             if out is None:
                 raise EpisodeError("the env batch's observations were refused")
-            for chunk in out.chunks:
-                if self.on_chunk is not None:
-                    self.on_chunk(chunk)
-                self.actor.insert_answered(True)
+            deliver(self.actor, out.chunks, self.on_chunk)
             self.ended += out.ended
             obs, _ = self.envs.step(list(out.actions))
             done += sum(1 for o in obs if not o["is_first"])
         self._obs = obs
         return done
+
+
+def deliver(actor: ActorLoop, chunks: list[ChunkOut],
+            sink: Callable[[ChunkOut], None] | None) -> None:
+    """Hand the loop's chunks to `sink` (in this process an insert is answered at once)."""
+    for chunk in chunks:
+        if sink is not None:
+            sink(chunk)
+        actor.insert_answered(True)
 
 
 class ExpertActing:
