@@ -314,7 +314,7 @@ def test_an_estop_stops_a_reset_motion_at_its_next_period():
 
 @pytest.mark.parametrize("lookahead", [1, 2])
 def test_teach_mode_records_what_the_hand_does_and_commands_nothing(lookahead):
-    rig = Rig(teach=True, teach_lookahead_steps=lookahead)
+    rig = Rig(mode="teach", teach_lookahead_steps=lookahead)
     assert rig.arm.torque_calls == [False]  # limp from the start
     assert rig.resets.reset().success
     assert rig.arm.torque_calls == [False, True, False]  # torque only for the reset motion
@@ -426,15 +426,12 @@ def test_shutdown_ends_the_episode_then_applies_the_shutdown_mode(mode, blocked,
         assert "torque stays ON" in rig.log.said("error", "shutdown:")[0]
 
 
-def test_settings_come_from_the_node_parameters():
-    params = dict(max_episode_steps=10, end_on_success=False, mode="teach",
-                  teach_lookahead_steps=2, reboot_on_reset=True, max_consecutive_errors=4,
-                  reset_speed_rad_s=0.3, reset_tolerance_rad=0.02, reset_timeout_s=5.0,
-                  shutdown_mode="sleep", camera_name="front")
-    settings = EpisodeSettings.from_params(params)
-    assert settings.teach and settings.max_episode_steps == 10 and not settings.end_on_success
-    assert settings == EpisodeSettings.from_params(dict(params, camera_device="/dev/video0"))
-    assert not EpisodeSettings.from_params(dict(params, mode="control")).teach
+def test_settings_check_their_modes_and_teach_is_the_mode():
+    assert EpisodeSettings(mode="teach").teach and not EpisodeSettings().teach
+    with pytest.raises(ValueError, match="mode must be one of"):
+        EpisodeSettings(mode="learn")
+    with pytest.raises(ValueError, match="shutdown_mode must be one of"):
+        EpisodeSettings(shutdown_mode="off")
 
 
 def test_the_machine_and_the_reset_sequence_import_no_ros_and_no_torch():

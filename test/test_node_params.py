@@ -45,3 +45,32 @@ def test_a_bounded_parameter_has_its_range_and_is_refused_outside_it(ros):
     with pytest.raises(ValueError, match="on_corrupt must be quarantine or fail"):
         ReplayServerNode(context=ros.context,
                          parameter_overrides=[Parameter("on_corrupt", value="ignore")])
+
+
+def test_the_bridge_and_the_drivers_declare_their_settings_with_ranges(ros):
+    """The sim bridge (its settings and EnvOptions) and a driver (the shared hardware settings,
+    its episode machine's and its own) declare through the same idiom: ranges, arrays, checks."""
+    from myoe_7bot_driver.sevenbot_node import SevenBotNode
+    from myoe_sim_bridge.sim_bridge_node import SimBridgeNode
+
+    bridge = ros.add(SimBridgeNode(context=ros.context, parameter_overrides=[
+        Parameter("robot", value="pointmass"), Parameter("task", value="reach"),
+        Parameter("cameras", value=[""])]))
+    assert bridge.describe_parameter("num_envs").integer_range[0].from_value == 1
+    assert bridge.describe_parameter("action_repeat").integer_range[0].from_value == 1
+    assert bridge.frame_id == "pointmass" and bridge.spec.camera_names == ()
+    refused = [("num_envs", 0, "must be in"), ("image_size", 0, "must be in"),
+               ("reward", "shaped", "reward must be one of")]
+    for name, value, says in refused:
+        with pytest.raises(ValueError, match=says):
+            SimBridgeNode(context=ros.context, parameter_overrides=[
+                Parameter("robot", value="pointmass"), Parameter("task", value="reach"),
+                Parameter(name, value=value)])
+    refused = [("speed_scale", 1.5, "parameter 'speed_scale' must be in"),
+               ("max_episode_steps", 0, "parameter 'max_episode_steps' must be in"),
+               ("shutdown_mode", "off", "shutdown_mode must be one of"),
+               ("watchdog_timeout_s", 0.05, "must be longer than one control period"),
+               ("feedback_rate_hz", 60, "parameter 'feedback_rate_hz' must be in")]
+    for name, value, says in refused:  # all refused before any port is opened
+        with pytest.raises(ValueError, match=says):
+            SevenBotNode(context=ros.context, parameter_overrides=[Parameter(name, value=value)])

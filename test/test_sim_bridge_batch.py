@@ -126,7 +126,7 @@ def test_a_bridge_in_groups_steps_each_group_on_its_own_actions(ros):
 
 
 def test_groups_must_divide_num_envs(ros):
-    with pytest.raises(ValueError, match="groups must be at least 1 and divide num_envs"):
+    with pytest.raises(ValueError, match="groups must divide num_envs"):
         start_bridge(ros, num_envs=4, groups=3)
 
 

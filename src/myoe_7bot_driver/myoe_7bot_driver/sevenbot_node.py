@@ -8,18 +8,36 @@ forceless mode: the arm goes limp and a person can move it.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.parameter import Parameter
 
 from myoe_7bot_driver.emulator import SevenBotEmulator
 from myoe_7bot_driver.reach_task import ReachTask
 from myoe_7bot_driver.sevenbot_arm import SevenBotArm, degrees_per_tick
-from myoe_robot_interface import params
 from myoe_robot_interface.hardware.driver_node import run_driver
 from myoe_robot_interface.hardware.hardware_node import HardwareNode
+from myoe_robot_interface.params import declare_settings
+from myoe_robot_interface.settings import setting
+
+
+@dataclasses.dataclass(frozen=True)
+class SevenBotSettings:
+    port: str = setting("", "serial port of the 7Bot (empty: the config's, /dev/tty7bot)")
+    baud_rate: int = setting(115200, "serial baud rate", low=1)
+    serial_retries: int = setting(3, "retries of an unanswered read", low=0)
+    feedback_rate_hz: int = setting(50, "angle feedback frames per second asked of the arm",
+                                    low=1, high=50)
+    target: tuple[float, ...] = setting((0.4, 0.5, 0.3, 0.0, -0.3, 0.0), "reach target, "
+                                        "radians for the six arm joints", items=float)
+    tolerance_rad: float = setting(float(np.radians(5.0)), "success: every arm joint this "
+                                   "close to the target", low=0.0)
+    target_noise_rad: float = setting(0.0, "redraw the target per episode within +- this (0: "
+                                      "fixed target)", low=0.0)
+    reward_type: str = setting("sparse", "sparse (success - 1) or dense (minus the largest "
+                               "joint error)")
+    task: str = setting("reach", "task name in the spec")
 
 
 class SevenBotNode(HardwareNode):
@@ -33,34 +51,18 @@ class SevenBotNode(HardwareNode):
         super().__init__("sevenbot_driver", **kwargs)
 
     def declare_robot_parameters(self) -> None:
-        self.port = params.declare(self, "port", "", "serial port of the 7Bot (empty: the "
-                                   "config's, /dev/tty7bot)")
-        self.baud_rate = params.declare(self, "baud_rate", 115200, "serial baud rate")
-        self.retries = params.declare(self, "serial_retries", 3, "retries of an unanswered read")
-        self.feedback_rate = params.declare(self, "feedback_rate_hz", 50, "angle feedback frames "
-                                            "per second asked of the arm (1..50)")
-        self.target = list(self.declare_parameter(
-            "target", Parameter.Type.DOUBLE_ARRAY, ParameterDescriptor(
-                description="reach target, radians for the six arm joints (empty: [0.4, 0.5, "
-                "0.3, 0.0, -0.3, 0.0])", read_only=True)).value or [0.4, 0.5, 0.3, 0.0, -0.3,
-                                                                    0.0])
-        self.tolerance = params.declare(self, "tolerance_rad", float(np.radians(5.0)),
-                                        "success: every arm joint this close to the target")
-        self.target_noise = params.declare(self, "target_noise_rad", 0.0, "redraw the target "
-                                           "per episode within +- this (0: fixed target)")
-        self.reward_type = params.declare(self, "reward_type", "sparse", "sparse (success - 1) "
-                                          "or dense (minus the largest joint error)")
-        self.task_name = params.declare(self, "task", "reach", "task name in the spec")
+        self.robot_settings = declare_settings(self, SevenBotSettings)
 
     def open_backend(self) -> SevenBotArm:
         self._check_resolution()
-        port = self.port or self.config.get("port", "/dev/tty7bot")
-        if self.p["emulate"]:
+        r = self.robot_settings
+        port = r.port or self.config.get("port", "/dev/tty7bot")
+        if self.p.emulate:
             units = SevenBotArm(self.config, "")  # not connected: only its angle conversion
             start = units.to_degrees(self.config["poses"].get("sleep", np.zeros(self.limits.size)))
             self.emulator = SevenBotEmulator(list(start))
             port = self.emulator.port
-        arm = SevenBotArm(self.config, port, self.baud_rate, self.retries, self.feedback_rate)
+        arm = SevenBotArm(self.config, port, r.baud_rate, r.serial_retries, r.feedback_rate_hz)
         arm.on_retry = self._log_retry
         arm.connect()
         return arm
@@ -68,18 +70,19 @@ class SevenBotNode(HardwareNode):
     def _check_resolution(self) -> None:
         """Angles are whole degrees: a step limit under one degree per tick would round every
         motion to a standstill."""
-        slowest = min(float(self.limits.max_velocity.min()) * self.p["speed_scale"],
-                      self.p["reset_speed_rad_s"])
-        if degrees_per_tick(self.p["control_rate_hz"], slowest) < 1.0:
+        slowest = min(float(self.limits.max_velocity.min()) * self.p.speed_scale,
+                      self.p.episode.reset_speed_rad_s)
+        if degrees_per_tick(self.p.control_rate_hz, slowest) < 1.0:
             raise ValueError(
-                f"at {self.p['control_rate_hz']:g} Hz a joint at {slowest:.2f} rad/s moves "
-                f"{degrees_per_tick(self.p['control_rate_hz'], slowest):.2f} degrees per tick, "
+                f"at {self.p.control_rate_hz:g} Hz a joint at {slowest:.2f} rad/s moves "
+                f"{degrees_per_tick(self.p.control_rate_hz, slowest):.2f} degrees per tick, "
                 "below the 7Bot's 1-degree resolution: lower control_rate_hz or raise "
                 "reset_speed_rad_s / speed_scale")
 
     def make_task(self) -> ReachTask:
-        return ReachTask(self.limits, self.target, self.tolerance, self.target_noise,
-                         self.reward_type, self.task_name)
+        r = self.robot_settings
+        return ReachTask(self.limits, list(r.target), r.tolerance_rad, r.target_noise_rad,
+                         r.reward_type, r.task)
 
 
 def main(args=None) -> int:

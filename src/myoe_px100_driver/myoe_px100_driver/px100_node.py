@@ -13,6 +13,7 @@ Beyond the shared interface:
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 
 from myoe_msgs.srv import RebootServo
@@ -22,12 +23,25 @@ from std_msgs.msg import Bool
 from myoe_px100_driver.emulator import DynamixelBusEmulator
 from myoe_px100_driver.pick_task import BlockPickingTask
 from myoe_px100_driver.px100_arm import Px100Arm
-from myoe_robot_interface import params, qos
+from myoe_robot_interface import qos
 from myoe_robot_interface.hardware.backend import SerialFault
 from myoe_robot_interface.hardware.driver_node import run_driver
 from myoe_robot_interface.hardware.hardware_node import HardwareNode
+from myoe_robot_interface.params import declare_settings
+from myoe_robot_interface.settings import setting
 
 EMULATED_LATENCY_MS = 50.0  # the reply window's latency term on the emulated bus, at least
+
+
+@dataclasses.dataclass(frozen=True)
+class Px100Settings:
+    port: str = setting("", "serial port of the U2D2 (empty: the config's, /dev/ttyDXL)")
+    baud_rate: int = setting(0, "bus baud rate (0: the config's, 1000000)", low=0)
+    serial_retries: int = setting(3, "retries of a failed bus transaction before it counts as "
+                                  "an error", low=0)
+    latency_timer_ms: float = setting(16.0, "the USB adapter's latency timer: a reply is "
+                                      "awaited 2x this + 2 ms", low=0.0)
+    task: str = setting("block_picking", "task name in the spec")
 
 
 class Px100Node(HardwareNode):
@@ -45,27 +59,19 @@ class Px100Node(HardwareNode):
                                               callback_group=MutuallyExclusiveCallbackGroup())
 
     def declare_robot_parameters(self) -> None:
-        self.port = params.declare(self, "port", "", "serial port of the U2D2 (empty: the "
-                                   "config's, /dev/ttyDXL)")
-        self.baud_rate = params.declare(self, "baud_rate", 0, "bus baud rate (0: the config's, "
-                                        "1000000)")
-        self.retries = params.declare(self, "serial_retries", 3, "retries of a failed bus "
-                                      "transaction before it counts as an error")
-        self.latency_ms = params.declare(self, "latency_timer_ms", 16.0, "the USB adapter's "
-                                         "latency timer: a reply is awaited 2x this + 2 ms")
-        self.task_name = params.declare(self, "task", "block_picking", "task name in the spec")
+        self.robot_settings = declare_settings(self, Px100Settings)
 
     def open_backend(self) -> Px100Arm:
-        port = self.port or self.config.get("port", "/dev/ttyDXL")
-        latency = self.latency_ms
-        if self.p["emulate"]:
+        r = self.robot_settings
+        port = r.port or self.config.get("port", "/dev/ttyDXL")
+        latency = r.latency_timer_ms
+        if self.p.emulate:
             self.emulator = self._start_emulator()
             port = self.emulator.port
             # the emulator answers from a thread of this process, behind the executor's
             latency = max(latency, EMULATED_LATENCY_MS)
-        arm = Px100Arm(self.config, port, self.baud_rate or self.config.get("baud_rate",
-                                                                             1_000_000),
-                       retries=self.retries, latency_ms=latency,
+        arm = Px100Arm(self.config, port, r.baud_rate or self.config.get("baud_rate", 1_000_000),
+                       retries=r.serial_retries, latency_ms=latency,
                        control_period_s=self.period)
         arm.on_retry = self._log_retry
         arm.connect()
@@ -79,7 +85,7 @@ class Px100Node(HardwareNode):
         return DynamixelBusEmulator(dict(zip(ids, start)), stops=stops)
 
     def make_task(self) -> BlockPickingTask:
-        return BlockPickingTask(self.limits.names, self.task_name)
+        return BlockPickingTask(self.limits.names, self.robot_settings.task)
 
     def on_success(self, msg: Bool) -> None:
         self.task.signal(msg.data)

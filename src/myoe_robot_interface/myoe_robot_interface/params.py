@@ -1,5 +1,6 @@
 """Parameter declaration with descriptors, and waiting for a robot's spec: what every node of the
-graph shares (the agent's parameters: `myoe_agent.core.runtime.agent_choice`)."""
+graph shares. A node declares its settings dataclasses (`settings.setting` fields) with
+`declare_settings`, one parameter per field."""
 
 from __future__ import annotations
 
@@ -11,9 +12,31 @@ from myoe_msgs.srv import GetSpec
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from myoe_robot_interface import conversions
+from myoe_robot_interface.settings import describe
 from myoe_robot_interface.spec import RobotSpec
+
+ARRAYS = {float: Parameter.Type.DOUBLE_ARRAY, str: Parameter.Type.STRING_ARRAY}
+
+
+def declare_settings[T](node: Node, cls: type[T], prefix: str = "", **given: Any) -> T:
+    """Declare a parameter per `setting` field of `cls` (`prefix` + its name, its default,
+    description and range) and build `cls` from the values given, with `given` for the fields
+    that are no parameters (e.g. a nested settings dataclass); its own checks raise
+    ValueError."""
+    values = {}
+    for name, d in describe(cls).items():
+        if d.items is not None:  # an array: its type spelled out (an empty default has none);
+            # not given, the default; empty strings dropped (a launch file's [''] is no name)
+            descriptor = ParameterDescriptor(description=d.doc, read_only=True)
+            value = node.declare_parameter(prefix + name, ARRAYS[d.items], descriptor).value
+            values[name] = tuple(d.items(v) for v in (value or d.default) if v != "")
+        else:
+            values[name] = declare(node, prefix + name, d.default, d.doc, low=d.low,
+                                   high=d.high)
+    return cls(**values, **given)
 
 
 def declare(node: Node, name: str, default: Any, description: str, read_only: bool = True,

@@ -42,11 +42,11 @@ class SimBridgeNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("sim_bridge", **kwargs)
-        p = declare_bridge_params(self)
+        p, options = declare_bridge_params(self)
         self.frame_id, self.num_envs = p.frame_id, p.num_envs
         n = p.num_envs
         self.batch = EnvBatch([make_env(p.robot, p.task, **dict(
-            p.options, seed=EnvBatch.env_seed(p.options["seed"], i, n))) for i in range(n)],
+            options, seed=EnvBatch.env_seed(options["seed"], i, n))) for i in range(n)],
             auto_restart=n > 1)
         self.env = self.batch.envs[0]
         self.spec = self.env.spec

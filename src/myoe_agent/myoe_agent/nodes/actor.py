@@ -37,9 +37,9 @@ from myoe_agent.core.loops.actor_loop import ActorLoop, ActorSettings
 from myoe_agent.core.runtime.agent_choice import AgentChoice, make_agent
 from myoe_agent.nodes.actor_io import BatchIO, SingleIO
 from myoe_agent.nodes.ratio_hold import RatioHold, check_setting, holds_for_learner
-from myoe_agent.nodes.settings import declare_settings
 from myoe_robot_interface import params, qos
 from myoe_robot_interface.executors import executor_factory
+from myoe_robot_interface.params import declare_settings
 from myoe_robot_interface.run_node import run_node
 from myoe_robot_interface.spec import RobotSpec
 

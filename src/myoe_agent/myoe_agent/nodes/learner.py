@@ -39,9 +39,9 @@ from myoe_agent.core.loops.learner_loop import (
 )
 from myoe_agent.core.runtime import weights_codec
 from myoe_agent.core.runtime.agent_choice import AgentChoice, make_agent
-from myoe_agent.nodes.settings import declare_settings
 from myoe_agent.nodes.thread_call import call_from_thread
 from myoe_robot_interface import params, qos
+from myoe_robot_interface.params import declare_settings
 from myoe_robot_interface.run_node import run_node
 from myoe_robot_interface.spec import RobotSpec
 

@@ -30,12 +30,12 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 
 from myoe_agent import tensor_conversions
-from myoe_agent.core.conf.settings import setting
 from myoe_agent.core.data.labels import LabelConfig
 from myoe_agent.core.replay import Chunk, ReplayConfig, ReplayError, ReplayService
-from myoe_agent.nodes.settings import declare_settings
 from myoe_robot_interface import params
+from myoe_robot_interface.params import declare_settings
 from myoe_robot_interface.run_node import run_node
+from myoe_robot_interface.settings import setting
 from myoe_robot_interface.spec import RobotSpec
 
 

@@ -30,7 +30,7 @@ import dataclasses
 import enum
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from typing import Any, Protocol
 
 import numpy as np
@@ -43,6 +43,7 @@ from myoe_robot_interface.hardware.backend import (
 )
 from myoe_robot_interface.hardware.motion import RecoveredActions
 from myoe_robot_interface.hardware.safety import ActionGate
+from myoe_robot_interface.settings import setting
 
 COUNTERS = ("steps", "episodes", "rejected_actions", "stale_actions", "late_actions",
             "serial_errors")
@@ -56,26 +57,41 @@ class Phase(enum.Enum):
     FAULT = "fault"            # the serial link failed: nothing works until a restart
 
 
+MODES = ("control", "teach")
+SHUTDOWN_MODES = ("hold", "sleep", "torque_off")
+
+
 @dataclasses.dataclass(frozen=True)
 class EpisodeSettings:
     """The node parameters the machine and the reset sequence use."""
 
-    max_episode_steps: int
-    end_on_success: bool = True
-    teach: bool = False
-    teach_lookahead_steps: int = 1
-    reboot_on_reset: bool = False
-    max_consecutive_errors: int = 5
-    reset_speed_rad_s: float = 0.5
-    reset_tolerance_rad: float = 0.05
-    reset_timeout_s: float = 20.0
-    shutdown_mode: str = "hold"
+    max_episode_steps: int = setting(100, "actions per episode; the observation at this step "
+                                     "has is_last", low=1)
+    end_on_success: bool = setting(True, "end the episode (is_terminal) at the first success")
+    mode: str = setting("control", "control (actions drive the arm) or teach (torque off, a "
+                        "person moves the arm, recovered actions are published)")
+    teach_lookahead_steps: int = setting(1, "teach: the action of step t is the position "
+                                         "observed at t + this", low=1)
+    reboot_on_reset: bool = setting(False, "a reset first reboots the servos that report a "
+                                    "hardware error (overload, overheating, voltage); false: "
+                                    "it is refused until reboot_servo was called")
+    max_consecutive_errors: int = setting(5, "serial errors in a row (each after its retries) "
+                                          "before the driver faults", low=1)
+    reset_speed_rad_s: float = setting(0.5, "joint speed of reset and sleep motions", low=1e-6)
+    reset_tolerance_rad: float = setting(0.05, "a pose is reached when every joint is this "
+                                         "close", low=1e-6)
+    reset_timeout_s: float = setting(20.0, "give up a reset motion after this", low=1e-6)
+    shutdown_mode: str = setting("hold", "on shutdown: hold (torque stays on), sleep (go to "
+                                 "the sleep pose, then torque off) or torque_off")
 
-    @classmethod
-    def from_params(cls, p: Mapping[str, Any]) -> EpisodeSettings:
-        """From the node's declared parameters (`node_params.declare_hardware_params`)."""
-        names = {f.name for f in dataclasses.fields(cls)} - {"teach"}
-        return cls(teach=p["mode"] == "teach", **{name: p[name] for name in names})
+    def __post_init__(self) -> None:
+        for name, allowed in (("mode", MODES), ("shutdown_mode", SHUTDOWN_MODES)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
+
+    @property
+    def teach(self) -> bool:
+        return self.mode == "teach"
 
 
 class Outputs(Protocol):

@@ -28,7 +28,7 @@ from sensor_msgs.msg import Image, JointState
 from myoe_robot_interface import conversions, qos
 from myoe_robot_interface.hardware import robot_config
 from myoe_robot_interface.hardware.backend import HardwareTask, RobotBackend
-from myoe_robot_interface.hardware.episode_phases import EpisodeMachine, EpisodeSettings, Phase
+from myoe_robot_interface.hardware.episode_phases import EpisodeMachine, Phase
 from myoe_robot_interface.hardware.node_outputs import NodeOutputs
 from myoe_robot_interface.hardware.node_params import declare_hardware_params
 from myoe_robot_interface.hardware.reset_sequence import ResetSequence
@@ -51,23 +51,23 @@ class HardwareNode(SafetyServices, NodeOutputs, Node):
         self.p = declare_hardware_params(self)
         self.declare_robot_parameters()
         self.config = robot_config.load_robot_config(
-            self.p["robot_config"] or robot_config.default_config_path(
+            self.p.robot_config or robot_config.default_config_path(
                 self.config_package, self.config_file))
         self.limits = self.config["limits"]
-        self.period = 1.0 / self.p["control_rate_hz"]
+        self.period = 1.0 / self.p.control_rate_hz
         self.reset_pose = robot_config.pose_or_override(self.config, "reset",
-                                                        self.p["reset_pose"])
+                                                        self.p.reset_pose)
         self.emulator = None
         self.backend: RobotBackend = self.open_backend()
         self.backend.on_retry = self._log_retry
         self.task: HardwareTask = self.make_task()
-        self.gate = ActionGate(SafetyLimiter(self.limits, self.period, self.p["speed_scale"]),
-                               self.p["watchdog_timeout_s"])
+        self.gate = ActionGate(SafetyLimiter(self.limits, self.period, self.p.speed_scale),
+                               self.p.watchdog_timeout_s)
         self.camera = self._open_camera()
         self.spec = robot_config.make_spec(self.robot, self.task, self.limits, self.p,
-                                           "" if self.camera is None else self.p["camera_name"])
+                                           "" if self.camera is None else self.p.camera_name)
         self.episode = EpisodeMachine(self.backend, self.task, self.gate,
-                                      EpisodeSettings.from_params(self.p), self,
+                                      self.p.episode, self,
                                       self.get_logger())
         self.counts = self.episode.counts
         self.resets = ResetSequence(self.episode, self.reset_pose,
@@ -75,8 +75,8 @@ class HardwareNode(SafetyServices, NodeOutputs, Node):
         self._make_interfaces()
         self.get_logger().info(
             f"{self.robot} on {self.backend.port}: {self.limits.size} joints "
-            f"{list(self.limits.names)}, {self.p['control_rate_hz']:g} Hz, "
-            f"{self.p['max_episode_steps']} steps per episode, mode {self.p['mode']}"
+            f"{list(self.limits.names)}, {self.p.control_rate_hz:g} Hz, "
+            f"{self.p.episode.max_episode_steps} steps per episode, mode {self.p.episode.mode}"
             + (" (emulated arm)" if self.emulator else ""))
 
     def _make_interfaces(self) -> None:
@@ -86,11 +86,11 @@ class HardwareNode(SafetyServices, NodeOutputs, Node):
         control, urgent, io = (MutuallyExclusiveCallbackGroup(), MutuallyExclusiveCallbackGroup(),
                                ReentrantCallbackGroup())
         self.pub_obs = self.create_publisher(Observation, "observation", qos.STEPS)
-        self.pub_action = self.create_publisher(Action, self.p["teach_action_topic"], qos.STEPS)
+        self.pub_action = self.create_publisher(Action, self.p.teach_action_topic, qos.STEPS)
         self.pub_joints = self.create_publisher(JointState, "joint_states", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.pub_image = (self.create_publisher(
-            Image, f"camera/{self.p['camera_name']}/image_raw", 10) if self.camera else None)
+            Image, f"camera/{self.p.camera_name}/image_raw", 10) if self.camera else None)
         self.sub_action = self.create_subscription(Action, "action", self.on_action, qos.STEPS,
                                                    callback_group=io)
         self.srv_reset = self.create_service(Reset, "reset", self.on_reset, callback_group=control)
@@ -100,7 +100,7 @@ class HardwareNode(SafetyServices, NodeOutputs, Node):
         self.srv_stats = self.create_service(Stats, "stats", self.on_stats, callback_group=io)
         self.tmr_control = self.create_timer(self.period, self.episode.on_control_tick,
                                              callback_group=control)
-        self.tmr_diag = self.create_timer(self.p["diagnostics_period_s"], self.publish_diagnostics,
+        self.tmr_diag = self.create_timer(self.p.diagnostics_period_s, self.publish_diagnostics,
                                           callback_group=io)
 
     # --- what a driver provides --------------------------------------------------------------

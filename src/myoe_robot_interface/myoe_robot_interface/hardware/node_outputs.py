@@ -22,7 +22,7 @@ class NodeOutputs:
     def publish_observation(self, obs: dict, episode_id: int, step: int) -> Observation:
         images = {}
         if self.camera is not None:
-            images[self.p["camera_name"]] = self._camera_image()
+            images[self.p.camera_name] = self._camera_image()
         msg = conversions.make_observation(dict(obs, images=images), episode_id=episode_id,
                                            step=step, stamp=self._now(), frame_id=self.robot)
         self._publish(self.pub_obs, msg)
@@ -50,12 +50,12 @@ class NodeOutputs:
             publisher.publish(msg)
 
     def _open_camera(self):
-        if not self.p["camera_device"]:
+        if not self.p.camera_device:
             return None
         from myoe_robot_interface.hardware.camera import Camera
 
-        return Camera(self.p["camera_device"], self.p["image_height"], self.p["image_width"],
-                      fps=self.p["camera_fps"], loop=self.p["camera_loop"])
+        return Camera(self.p.camera_device, self.p.image_height, self.p.image_width,
+                      fps=self.p.camera_fps, loop=self.p.camera_loop)
 
     def _camera_image(self) -> np.ndarray:
         from myoe_robot_interface.hardware.camera import CameraError
@@ -64,4 +64,4 @@ class NodeOutputs:
             return self.camera.latest(timeout=1.0)
         except CameraError as err:
             self.get_logger().error(f"{err}; sending a black image", throttle_duration_sec=2.0)
-            return np.zeros((self.p["image_height"], self.p["image_width"], 3), np.uint8)
+            return np.zeros((self.p.image_height, self.p.image_width, 3), np.uint8)

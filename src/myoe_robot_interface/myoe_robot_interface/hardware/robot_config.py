@@ -5,7 +5,7 @@ Runtime settings are ROS parameters instead."""
 from __future__ import annotations
 
 import os
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
@@ -13,6 +13,9 @@ import yaml
 from myoe_robot_interface.hardware.backend import HardwareTask
 from myoe_robot_interface.hardware.safety import JointLimits
 from myoe_robot_interface.spec import RobotSpec
+
+if TYPE_CHECKING:
+    from myoe_robot_interface.hardware.node_params import HardwareSettings
 
 
 def default_config_path(package: str, filename: str) -> str:
@@ -53,7 +56,7 @@ def pose_or_override(config: dict[str, Any], name: str, override: list[float]) -
     return pose(config, name)
 
 
-def make_spec(robot: str, task: HardwareTask, limits: JointLimits, p: dict[str, Any],
+def make_spec(robot: str, task: HardwareTask, limits: JointLimits, p: HardwareSettings,
               camera: str = "") -> RobotSpec:
     """The RobotSpec of a hardware driver: joint position targets as actions (bounded by the
     joint limits), the task's state and goal, one camera when `camera` names it."""
@@ -61,8 +64,8 @@ def make_spec(robot: str, task: HardwareTask, limits: JointLimits, p: dict[str, 
     return RobotSpec(
         robot=robot, task=task.name, goal_description=task.goal_description,
         state_dim=len(task.state_names), state_names=task.state_names,
-        camera_names=(camera,) if camera else (), image_height=p["image_height"],
-        image_width=p["image_width"], goal_dim=task.goal_dim, action_dim=limits.size,
-        action_low=lower, action_high=upper, control_rate_hz=p["control_rate_hz"],
-        max_episode_steps=p["max_episode_steps"], joint_names=limits.names, joint_lower=lower,
+        camera_names=(camera,) if camera else (), image_height=p.image_height,
+        image_width=p.image_width, goal_dim=task.goal_dim, action_dim=limits.size,
+        action_low=lower, action_high=upper, control_rate_hz=p.control_rate_hz,
+        max_episode_steps=p.episode.max_episode_steps, joint_names=limits.names, joint_lower=lower,
         joint_upper=upper)

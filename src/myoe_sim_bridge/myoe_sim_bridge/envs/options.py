@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from myoe_robot_interface.settings import describe, setting
+
 REWARD_MODES = ("sparse", "success", "dense")
 
 
@@ -16,23 +18,26 @@ class EnvOptions:
     simulator's own shaped reward.
     """
 
-    seed: int = 0
-    max_episode_steps: int = 0         # 0: the simulator's default episode length
-    action_repeat: int = 1             # simulator steps per action (reward summed, success any)
-    cameras: tuple[str, ...] = ()      # named cameras; empty: state only, nothing rendered
-    image_size: int = 64               # square images of this many pixels
-    use_state: bool = True             # put the state vector in observations
-    action_noise: bool = True          # Kitchen: robot/object noise with the reference ratios
-    reward: str = "sparse"
-    terminate_on_success: bool = False  # end the episode (is_terminal) at the first success
+    seed: int = setting(0, "seed of the simulator's randomness")
+    max_episode_steps: int = setting(0, "actions per episode (0: the simulator's default: "
+                                     "Meta-World 500, robosuite 1000, Kitchen 280 simulator "
+                                     "steps)", low=0)
+    action_repeat: int = setting(1, "simulator steps per action (reward summed, success if "
+                                 "any)", low=1)
+    cameras: tuple[str, ...] = setting((), "camera names (none: state only, no rendering)",
+                                       items=str)
+    image_size: int = setting(64, "square image size (pixels)", low=1)
+    use_state: bool = setting(True, "send the state vector")
+    action_noise: bool = setting(True, "Kitchen: robot and object noise with the reference's "
+                                 "ratios")
+    reward: str = setting("sparse", "sparse (the paper's: Meta-World success - 1, else "
+                          "success) | success | dense")
+    terminate_on_success: bool = setting(False, "end the episode at the first success")
 
     def __post_init__(self) -> None:
-        if self.max_episode_steps < 0:
-            raise ValueError(f"max_episode_steps must be >= 0, got {self.max_episode_steps}")
-        if self.action_repeat < 1:
-            raise ValueError(f"action_repeat must be >= 1, got {self.action_repeat}")
-        if self.image_size < 1:
-            raise ValueError(f"image_size must be >= 1, got {self.image_size}")
+        for name, d in describe(EnvOptions).items():  # checked here too: no ROS in between
+            if d.low is not None and getattr(self, name) < d.low:
+                raise ValueError(f"{name} must be >= {d.low}, got {getattr(self, name)}")
         if self.reward not in REWARD_MODES:
             raise ValueError(f"reward must be one of {REWARD_MODES}, got {self.reward!r}")
         if not self.use_state and not self.cameras:

@@ -27,8 +27,8 @@ import dataclasses
 
 import numpy as np
 
-from myoe_agent.core.conf.settings import setting
 from myoe_agent.core.data.episode import Episode, length
+from myoe_robot_interface.settings import setting
 
 
 @dataclasses.dataclass(frozen=True)

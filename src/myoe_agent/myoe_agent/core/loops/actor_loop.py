@@ -34,11 +34,11 @@ from typing import Any
 
 import numpy as np
 
-from myoe_agent.core.conf.settings import setting
 from myoe_agent.core.data.episode import EpisodeError
 from myoe_agent.core.loops.env_slot import EnvSlot
 from myoe_agent.core.loops.episode_buffer import EpisodeBuffer
 from myoe_agent.core.runtime.weight_swap import WeightSwap
+from myoe_robot_interface.settings import setting
 from myoe_robot_interface.spec import RobotSpec
 
 MODES = ("train", "eval")

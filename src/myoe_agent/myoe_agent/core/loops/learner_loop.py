@@ -29,7 +29,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from myoe_agent.core.conf.settings import setting
 from myoe_agent.core.conf.train_ratio import TrainRatioMismatch, replay_ratio_problem
 from myoe_agent.core.data.checkpoint_dir import CheckpointDir
 from myoe_agent.core.runtime import weights_codec
@@ -39,6 +38,7 @@ from myoe_agent.core.runtime.metrics_log import MetricsLog, RateMeter, format_du
 from myoe_agent.core.runtime.prefetch import Prefetcher
 from myoe_agent.core.runtime.update_batches import NoDemos, ReplayBatches, Sample, UpdateBatches
 from myoe_agent.core.runtime.weights_version import WeightsVersion
+from myoe_robot_interface.settings import setting
 
 COUNTER_KEYS = ("updates", "skipped_updates", "not_ready", "pretrain_updates", "demo_sequences",
                 "batch_wait_s", "train_s")

@@ -6,8 +6,8 @@ from __future__ import annotations
 import dataclasses
 
 from myoe_agent.core.conf.config import RuntimeConfig
-from myoe_agent.core.conf.settings import setting
 from myoe_agent.core.data.labels import LabelConfig
+from myoe_robot_interface.settings import setting
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Which agent a process builds, and building it: the settings that pick the agent (preset,
 algorithm, recipe, device, seed, config overrides, torch threads), shared by the actor and the
-learner (one ROS parameter per field, nodes/settings.py) and by the in-process runner; the
+learner (one ROS parameter per field, params.declare_settings) and by the in-process runner; the
 config they resolve to (core.conf.config.load_config); and the agent itself.
 """
 
@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 from myoe_agent.core.conf.config import AgentConfig, load_config
 from myoe_agent.core.conf.presets import AGENTS, DEFAULT_RECIPE
-from myoe_agent.core.conf.settings import setting
+from myoe_robot_interface.settings import setting
 
 if TYPE_CHECKING:
     from myoe_agent.core.runtime.agent import Agent
