@@ -108,23 +108,6 @@ def test_an_episode_ends_with_its_id_counts_and_one_final_chunk(closing):
     assert loop.counts["env_steps"] == 2 * STEPS and loop.counts["train_episodes"] == 2
 
 
-class WideAgent(FakeAgent):
-    """Draws beyond the bounds ([-1, 1] here), as a wide Normal does; emits the draw clipped."""
-
-    def act_drawn(self, batch, state, mode):
-        drawn = np.array([[1.7, -0.3]], np.float32)
-        return SPEC.clip_action(drawn), drawn, state
-
-
-def test_the_episode_keeps_the_action_as_drawn_and_the_robot_gets_it_clipped(closing):
-    loop = ActorLoop(WideAgent(), SPEC, ActorSettings(wait_for_weights=False), Log(), Clock())
-    closing(loop)
-    outs = run_episode(loop, episode_id=1)
-    np.testing.assert_array_equal(outs[0].action, np.float32([1.0, -0.3]))
-    np.testing.assert_array_equal(outs[-1].chunks[0].columns["action"][:-1],
-                                  np.float32([[1.7, -0.3]] * STEPS))
-
-
 def test_long_episodes_go_in_chunks_of_chunk_length(closing):
     loop, _, _, _ = make_loop(chunk_length=2)
     closing(loop)
@@ -312,37 +295,67 @@ def make_batch_loop(num_envs: int, **settings):
 
 
 def run_batches(loop, envs: Envs, batches: int):
+    """Feed `batches` steps of every env: one env through observe(row), as the actor node does
+    for a robot that waits for its reset, N through observe_batch; a BatchOut either way."""
     outs = []
     for _ in range(batches):
         rows, ids, steps = envs.rows()
-        outs.append(loop.observe_batch(rows, ids, steps))
+        if len(rows) == 1:
+            one = loop.observe(rows[0], ids[0], steps[0])
+            outs.append(types.SimpleNamespace(
+                actions=None if one.action is None else one.action[None], chunks=one.chunks,
+                ended=[one.ended] if one.ended else []))
+        else:
+            outs.append(loop.observe_batch(rows, ids, steps))
         envs.advance()
     return outs
 
 
-def test_each_env_collects_its_own_episodes_with_its_own_ids(closing):
-    loop, agent, _ = make_batch_loop(2)
+LENGTHS = {1: [4], 4: [4, 2, 3, 2]}  # actions per episode of each env
+
+
+def expected_episodes(lengths: list[int], batches: int) -> tuple[list[tuple[int, int, int]], int]:
+    """(episode id, env, rows) of every episode that ends within `batches` steps of Envs, and
+    how many of those steps' rows were an episode's first."""
+    envs, ended, firsts = Envs(lengths), [], 0
+    for _ in range(batches):
+        _, ids, steps = envs.rows()
+        ended += [(ids[i], i, steps[i] + 1) for i, n in enumerate(lengths) if steps[i] == n]
+        firsts += steps.count(0)
+        envs.advance()
+    return sorted(ended), firsts
+
+
+@pytest.mark.parametrize("n", [1, 4])
+def test_each_env_collects_its_own_episodes_with_its_own_ids(closing, n):
+    loop, agent, _ = make_batch_loop(n)
     closing(loop)
-    envs = Envs([4, 2])  # env 1's episodes end twice as often; it restarts on its own
+    envs = Envs(LENGTHS[n])  # envs with shorter episodes restart more often, on their own
     outs = run_batches(loop, envs, 10)
-    assert all(o is not None and o.actions.shape == (2, 2) for o in outs)
-    assert len(agent.calls) == 10, "one forward pass per batch of 2"
+    acting = [o for o in outs if o.actions is not None]
+    assert all(o.actions.shape == (n, 2) for o in acting)
+    assert len(agent.calls) == len(acting), "one forward pass per batch of n"
+    if n > 1:
+        assert len(acting) == 10
     chunks = [c for o in outs for c in o.chunks]
     ended = [e for o in outs for e in o.ended]
-    # env 0: episodes 1 and 4 (5 rows each); env 1: 2, 3, 5 (3 rows each); ids never repeat
+    episodes, firsts = expected_episodes(LENGTHS[n], 10)
+    assert len(episodes) >= 2 * n and len({e[0] for e in episodes}) == len(episodes)
     assert sorted((c.episode_id, len(c.columns["reward"])) for c in chunks) == [
-        (1, 5), (2, 3), (3, 3), (4, 5), (5, 3)]
+        (i, rows) for i, _, rows in episodes]
+    env_of = {i: env for i, env, _ in episodes}
     for chunk in chunks:  # the rows of one env only, in order, with its own actions
-        env = 0 if chunk.episode_id in (1, 4) else 1
+        env = env_of[chunk.episode_id]
         np.testing.assert_array_equal(chunk.columns["state"][:, 0], env)
         np.testing.assert_array_equal(chunk.columns["state"][:, 1],
                                       np.arange(len(chunk.columns["reward"])))
         np.testing.assert_allclose(chunk.columns["action"][:-1, 0], 0.1 * env)
         np.testing.assert_array_equal(chunk.columns["action"][-1], [0.0, 0.0])
         assert chunk.final and chunk.index == 0 and chunk.mode == "train"
-    assert [(e.episode_id, e.length) for e in ended] == [(2, 2), (1, 4), (3, 2), (5, 2), (4, 4)]
-    assert loop.counts["train_episodes"] == 5 and loop.counts["chunks_sent"] == 5
-    assert loop.counts["env_steps"] == 20 - 6  # every row but the 6 first rows
+    assert sorted((e.episode_id, e.length) for e in ended) == [(i, r - 1) for i, _, r in episodes]
+    assert loop.counts["train_episodes"] == len(episodes)
+    assert loop.counts["chunks_sent"] == len(episodes)
+    assert loop.counts["env_steps"] == 10 * n - firsts  # every row but the episodes' first
 
 
 def test_eval_flags_are_per_env_and_one_pass_acts_in_both_modes(closing):
@@ -373,7 +386,8 @@ def test_set_mode_changes_the_running_episodes_of_every_env(closing):
 
 
 class WideBatchAgent(FakeBatchAgent):
-    """Env i draws 1.5 + i in its first action dimension (beyond the bounds), emits it clipped."""
+    """Env i draws 1.5 + i in its first action dimension (beyond the bounds [-1, 1], as a wide
+    Normal does), emits it clipped."""
 
     def act_drawn(self, batch, state, mode):
         drawn, state = self.act(batch, state, mode)
@@ -382,14 +396,15 @@ class WideBatchAgent(FakeBatchAgent):
         return SPEC.clip_action(drawn), drawn, state
 
 
-def test_a_batch_of_envs_keeps_each_envs_actions_as_drawn(closing):
+@pytest.mark.parametrize("n", [1, 4])
+def test_the_episode_keeps_the_action_as_drawn_and_the_robot_gets_it_clipped(closing, n):
     loop = ActorLoop(WideBatchAgent(), SPEC, ActorSettings(wait_for_weights=False), Log(),
-                     Clock(), num_envs=2)
+                     Clock(), num_envs=n)
     closing(loop)
-    outs = run_batches(loop, Envs([3, 3]), 4)
-    np.testing.assert_array_equal(outs[0].actions[:, 0], np.float32([1.0, 1.0]))
+    outs = run_batches(loop, Envs([3] * n), 4)
+    np.testing.assert_array_equal(outs[0].actions[:, 0], np.ones(n, np.float32))
     chunks = sorted((c for o in outs for c in o.chunks), key=lambda c: c.episode_id)
-    assert len(chunks) == 2
+    assert len(chunks) == n
     for env, chunk in enumerate(chunks):
         np.testing.assert_array_equal(chunk.columns["action"][:-1, 0], np.float32(1.5 + env))
 
