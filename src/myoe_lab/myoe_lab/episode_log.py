@@ -7,6 +7,8 @@ import dataclasses
 import os
 from pathlib import Path
 
+from myoe_lab.results_pack import open_text
+
 # env_steps: every step the actor took (train and eval); train_env_steps and eval_env_steps:
 # the run's training and evaluation steps so far, this episode included (curves and budgets
 # count training steps)
@@ -53,9 +55,10 @@ def write_csv(rows: list[EpisodeRow], path: str | os.PathLike) -> None:
 
 
 def read_csv(path: str | os.PathLike) -> list[EpisodeRow]:
-    """Rows of a results.csv; one written before the train_env_steps / eval_env_steps columns
-    existed gets them counted from the episodes' lengths in file order."""
-    with open(path, newline="") as f:
+    """Rows of a results.csv (or of its grid's pack, results_pack); one written before the
+    train_env_steps / eval_env_steps columns existed gets them counted from the episodes'
+    lengths in file order."""
+    with open_text(path) as f:
         out = []
         counted = {"train": 0, "eval": 0}
         for r in csv.DictReader(f):
