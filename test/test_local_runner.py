@@ -108,3 +108,60 @@ def test_a_batch_of_envs_runs_through_the_same_loop(num_envs):
     assert len(sent) == len(runner.ended)  # each ended train episode, whole
     for chunk in sent:
         validate(chunk.columns, envs.spec)
+
+
+class SteerActing:
+    """A deterministic policy, row by row (so a batch of rows acts as each row alone would),
+    recording how many rows each forward pass had and in which modes."""
+
+    config_hash = "steer"
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[int, tuple]] = []
+
+    def initial_state(self, batch: int) -> dict:
+        return {}
+
+    def act_drawn(self, batch, state, mode):
+        self.calls.append((len(batch["is_first"]), tuple(np.atleast_1d(mode))))
+        action = np.clip(-0.5 * batch["state"][:, :2], -1.0, 1.0).astype(np.float32)
+        return action, action, {}
+
+
+@pytest.mark.parametrize("eval_envs", [3, 2])
+def test_an_eval_round_runs_as_one_batch_and_counts_as_the_schedules(eval_envs):
+    """The round owed after a train episode, played on envs of its own: one forward pass per
+    step for the whole round (or per group, with fewer envs than episodes), the same episodes
+    as one env at a time on the same seeds, and counted by the runner's loop."""
+    from myoe_agent.core.loops.eval_round import EvalRound
+
+    acting = SteerActing()
+    runner = LocalRunner(RecordingEnv(), acting, ActorSettings(
+        eval_interval=1, eval_episodes=3, wait_for_weights=False), seed=1)
+    assert runner.episode().end.mode == "train" and runner.next_mode == "eval"
+    acting.calls.clear()
+    seeds = [100, 101, 102]
+    evals = [RecordingEnv(seed=s) for s in seeds[:eval_envs]]
+    done = EvalRound(runner, evals).run()
+    assert runner.next_mode == "train", "the round is over in the runner's schedule"
+    assert [f.end.mode for f in done] == ["eval"] * 3
+    assert [f.end.episode_id for f in done] == [1, 2, 3]
+    assert [f.end.eval_episodes for f in done] == [1, 2, 3]
+    assert [f.end.train_episodes for f in done] == [1, 1, 1]
+    assert runner.actor.counts["eval_episodes"] == 3
+    assert done[-1].end.env_steps == STEPS * 4, "one train episode and three eval ones"
+    rows = [n for n, _ in acting.calls]
+    assert rows == [eval_envs] * STEPS + [3 - eval_envs] * (STEPS if eval_envs < 3 else 0)
+    assert all(set(modes) == {"eval"} for _, modes in acting.calls)
+    # the same episodes as each alone on an env of that seed (with 2 envs, the third episode
+    # is env 0's second: that env's stream after its first)
+    alone = [RecordingEnv(seed=s) for s in seeds[:eval_envs]]
+    solo = LocalRunner(alone[0], SteerActing(), ActorSettings(mode="eval",
+                                                               wait_for_weights=False))
+    for i, finished in enumerate(done):
+        solo.env = alone[i % eval_envs]
+        one = solo.episode()
+        np.testing.assert_allclose(finished.columns["state"], one.columns["state"], atol=1e-6)
+        assert finished.end.success == one.end.success
+    runner.episode()
+    assert runner.next_mode == "eval", "the schedule goes on: the next round after a train one"

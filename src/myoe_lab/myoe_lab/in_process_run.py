@@ -9,7 +9,9 @@ shipped bags or the seeded scripted expert), the replay server's store and sampl
 pretraining on demo-only batches, then updates on main and positive batches), the agent built as
 the nodes build it (make_agent), the actor's own loop (core.loops.local_runner over the ActorLoop:
 its episode buffer, drawn actions and eval schedule, a round of `eval_episodes` deterministic
-episodes after every `eval_interval` training episodes, on the training env), and
+episodes after every `eval_interval` training episodes, on the training env; with `eval_envs`,
+a round's episodes side by side on envs of their own, one batched forward per step,
+core.loops.eval_round), and
 the same results.csv and run.json (with learner_metrics.csv). What differs: acting and learning
 take turns in one thread, so the updates per training env step are the config's train ratio
 exactly (the graph's rate limiter keeps it within a tolerance) and every episode acts with the
@@ -39,6 +41,12 @@ MODEL_FILE = "agent.safetensors"  # the final learner checkpoint, with keep_mode
 METRICS_EVERY = 10  # training episodes between rows of learner_metrics.csv
 
 
+def eval_env_seed(seed: int, i: int) -> int:
+    """The seed of eval env i (eval_envs): streams of their own, apart from the training env's
+    and the demos' (seed + 0..demos-1)."""
+    return seed + 10_000 * (i + 1)
+
+
 def episode_msg(end, version: int) -> types.SimpleNamespace:
     """What the actor would publish on episode_result for this episode (an EpisodeResult's
     fields) from its core.loops.actor_loop.EpisodeEnd; in one process the policy version is the
@@ -51,6 +59,7 @@ def run(p) -> tuple[Path, dict]:
     """Run the protocol `p` (protocol.Protocol) here; the run directory and run.json's summary."""
     from myoe_agent.core.loops import in_process as tl
     from myoe_agent.core.loops.actor_loop import ActorSettings
+    from myoe_agent.core.loops.eval_round import EvalRound
     from myoe_agent.core.loops.local_runner import LocalRunner
     from myoe_agent.core.runtime.agent_choice import AgentChoice, make_agent
     from myoe_agent.core.runtime.metrics_log import MetricsLog
@@ -89,9 +98,20 @@ def run(p) -> tuple[Path, dict]:
             wait_for_weights=False), seed=p.seed, on_chunk=clock.timed(
                 "replay_s", tl.replay_sink(replay, "train")))
 
+        eval_round = EvalRound(runner, [make_env(p.robot, p.task, **dict(
+            options, seed=eval_env_seed(p.seed, i))) for i in range(p.eval_envs)]
+                               ) if p.eval_envs else None
+
         def one():
-            """One episode in the schedule's mode: counted, reported, (train) paid for."""
+            """One episode in the schedule's mode (a whole round with eval_envs): counted,
+            reported, (train) paid for."""
             mode = runner.next_mode
+            if mode == "eval" and eval_round is not None:
+                with clock.phase("eval_s"):
+                    ends = [f.end for f in eval_round.run()]
+                for end in ends:
+                    progress.on_result(episode_msg(end, agent.step))
+                return ends[-1]
             with clock.phase("eval_s") if mode == "eval" else contextlib.nullcontext():
                 end = runner.episode().end
             if mode == "train":
@@ -124,7 +144,8 @@ def run(p) -> tuple[Path, dict]:
             for signum, handler in previous.items():
                 signal.signal(signum, handler)
             metrics.close()
-            env.close()
+            for e in [env, *(eval_round.envs if eval_round else [])]:
+                e.close()
             if p.keep_model:  # with replay/, what the regret probe reads
                 agent.save_checkpoint(run_dir / MODEL_FILE)
     online = agent.step - learner.counters["pretrain_updates"]

@@ -35,6 +35,10 @@ class Protocol:
     # in_process: keep the final learner checkpoint (agent.safetensors) and the replay
     # (replay/) in the run directory, for the regret probe (myoe_lab.regret_probe)
     keep_model: bool = False
+    # in_process: an eval round's episodes stepped together on this many envs of their own,
+    # one batched policy forward per step (core.loops.eval_round); 0: one after the other on
+    # the training env, as the graph's actor does
+    eval_envs: int = 0
 
     def __post_init__(self) -> None:
         if self.env_steps <= 0 and self.minutes <= 0:
@@ -47,6 +51,8 @@ class Protocol:
             raise ValueError(f"runner must be one of {', '.join(RUNNERS)}, got {self.runner!r}")
         if self.runner == "in_process" and self.num_envs != 1:
             raise ValueError("the in_process runner steps one environment (num_envs 1)")
+        if self.eval_envs < 0 or (self.eval_envs and self.runner != "in_process"):
+            raise ValueError("eval_envs (>= 0) is for the in_process runner")
         if self.keep_model and self.runner != "in_process":
             raise ValueError("keep_model is for the in_process runner (a graph run keeps its "
                              "learner checkpoints and replay in its run directory anyway)")

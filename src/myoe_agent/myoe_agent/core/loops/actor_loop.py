@@ -373,6 +373,12 @@ class ActorLoop:
 
     # --- mode, stats, close -----------------------------------------------------------------
 
+    def take_eval_round(self) -> int:
+        """The episodes of the eval round owed now, for a caller that runs them elsewhere
+        (core.loops.eval_round); the round is then over here."""
+        left, self._eval_left = self._eval_left, 0
+        return left
+
     def set_mode(self, mode: str) -> tuple[bool, str]:
         """Switch to train or eval (ends an evaluation round under way)."""
         if mode not in MODES:
