@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from myoe_lab import evaluate, regret_probe, sweep
+from myoe_lab import cell_time, evaluate, regret_probe, sweep
 from myoe_lab.in_process_run import ACTOR
 from myoe_lab.run_facts import PHASES, PhaseClock, RunningCells
 
@@ -60,6 +60,15 @@ def test_a_cell_keeps_the_schedule_the_ratio_and_writes_the_graphs_files(tmp_pat
     assert run["success_first_n"] == pytest.approx(sum(evals[:4]) / 4)
     assert [int(r["train_env_steps"]) for r in rows[:5]] == [50, 100, 150, 150, 150]
     assert [int(r["eval_env_steps"]) for r in rows[:5]] == [0, 0, 0, 50, 100]
+    # the cell-time model counts what the runner did from the protocol alone, and its rates
+    # give back the cell's own phases
+    size = cell_time.CellSize.of_protocol(p, run["configured_updates_per_env_step"],
+                                          run["pretrain_updates"])
+    assert size == cell_time.CellSize.of_run(run) == cell_time.CellSize(10, 150, 600, 400)
+    predicted = cell_time.predict(cell_time.rates([run]), size)
+    assert predicted == pytest.approx(run["phases"], abs=1e-6)
+    assert cell_time.bound(predicted) == max(run["phases"], key=run["phases"].get)
+    assert cell_time.main([str(tmp_path / "cell"), "--env-steps", "1200"]) == 0
 
 
 def test_keep_model_leaves_the_final_checkpoint_and_the_replay(tmp_path):
@@ -126,3 +135,45 @@ def test_a_runner_is_checked_and_part_of_what_a_finished_cell_is(tmp_path):
     assert sweep.cell_state(p) == "done"
     with pytest.raises(ValueError, match="other settings \\(runner\\)"):
         sweep.cell_state(protocol(tmp_path))
+
+
+def test_eval_envs_play_each_round_as_one_batch_on_the_same_schedule(tmp_path):
+    """eval_envs 2: the rounds of 2 run side by side on envs of their own; the schedule, the
+    counts and the updates are the default's, and the training episodes before the first
+    round are the same episodes (the eval envs take nothing from the training env)."""
+    plain = protocol(tmp_path, env_steps=650)  # 13 episodes: the last one's updates unpaid
+    batched = protocol(tmp_path, env_steps=650, eval_envs=2, run_dir=str(tmp_path / "batched"))
+    for p in (plain, batched):
+        assert evaluate.main(sweep.evaluate_argv(p)[3:]) == 0
+    runs, rows = [], []
+    for name in ("cell", "batched"):
+        runs.append(json.loads((tmp_path / name / "run.json").read_text()))
+        with open(tmp_path / name / "results.csv") as f:
+            rows.append(list(csv.DictReader(f)))
+    keys = ("train_episodes", "eval_episodes", "train_env_steps", "eval_env_steps", "updates")
+    assert [runs[1][k] for k in keys] == [runs[0][k] for k in keys] == [13, 8, 650, 400, 160]
+    for p, run in zip((plain, batched), runs):  # the cell-time model's counts, a remainder too
+        assert cell_time.CellSize.of_protocol(p, 0.25, 10) == cell_time.CellSize.of_run(run)
+    assert runs[1]["protocol"]["eval_envs"] == 2 and runs[0]["protocol"]["eval_envs"] == 0
+    assert [r["mode"] for r in rows[1]] == [r["mode"] for r in rows[0]]
+    assert [r["episode_id"] for r in rows[1]] == [r["episode_id"] for r in rows[0]]
+    same = ("episode_return", "success", "length", "policy_version")
+    assert [[r[k] for k in same] for r in rows[1][:3]] == [[r[k] for k in same]
+                                                          for r in rows[0][:3]]
+    assert [int(r["eval_env_steps"]) for r in rows[1][:5]] == [0, 0, 0, 50, 100]
+    assert int(rows[1][3]["policy_version"]) == 10 + 150 // 4
+    with pytest.raises(ValueError, match="eval_envs"):
+        protocol(tmp_path, eval_envs=2, runner="graph")
+
+
+@pytest.mark.parametrize("env_steps, interval, expected", [
+    (600, 3, (150, 600, 400)),  # 12 episodes: a round after the last, every update paid
+    (650, 3, (150, 650, 400)),  # 13: no round after the 13th, so its updates are not paid
+    (700, 3, (162, 700, 400)),  # 14 (whole episodes): 13 paid, 162.5 updates owed, 162 done
+    (750, 3, (187, 750, 500)),  # 15: a fifth round, all paid
+])
+def test_the_cell_time_model_counts_whole_episodes_and_the_updates_paid(tmp_path, env_steps,
+                                                                        interval, expected):
+    p = protocol(tmp_path, env_steps=env_steps, eval_interval=interval)
+    size = cell_time.CellSize.of_protocol(p, 0.25, 10)
+    assert (size.online_updates, size.train_env_steps, size.eval_env_steps) == expected

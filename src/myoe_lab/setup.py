@@ -28,6 +28,7 @@ setup(
             'regret_probe = myoe_lab.regret_probe:main',
             'regret_table = myoe_lab.regret_table:main',
             'pack_results = myoe_lab.results_pack:main',
+            'cell_time = myoe_lab.cell_time:main',
             'bc_floor = myoe_lab.bc_floor:main',
             'ablation = myoe_lab.ablation:main',
             'bench = myoe_lab.bench:main',
