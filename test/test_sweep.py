@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from myoe_agent.core.conf.config import load_config
-from myoe_lab import evaluate, sweep, sweep_grid
+from myoe_lab import cell_time, evaluate, sweep, sweep_grid
 from myoe_lab.cell_lock import CellLock
 from myoe_lab.grid_yaml import load_grid_yaml
 
@@ -298,3 +298,40 @@ def test_shipped_100k_variants_add_one_option_to_their_base_grid(name, base, opt
     for key, wanted in variant.protocol["config_overrides"].items():  # each lands as given
         group, field = key.split(".")
         assert built[group][field] == wanted, key
+
+
+def test_the_estimate_of_an_in_process_cell_is_the_cell_time_model_of_its_finished_ones(
+        tmp_path, capsys):
+    """A finished in-process cell with its phases predicts the cells of the same agent and
+    config still to run (another task too); an agent with none falls back to steps/s."""
+    grid = sweep_grid.grid_from_dict({
+        "name": "t", "agents": ["myoe", "mbc"], "seeds": [0, 1],
+        "protocol": {"env_steps": 600, "minutes": 60, "episode_steps": 50, "eval_interval": 3,
+                     "eval_episodes": 2, "preset": "tiny", "runner": "in_process"},
+        "tasks": ["reach-v3", "drawer-close-v3"]})
+    def cell(task, agent, seed=0):
+        return grid.protocol_for(next(c for c in grid.cells() if (c.task, c.agent, c.seed) == (
+            task, agent, seed)), tmp_path)
+
+    done = cell("reach-v3", "myoe")
+    Path(done.run_dir).mkdir(parents=True)
+    phases = {"pretrain_s": 10.0, "update_s": 150.0, "env_s": 6.0, "policy_s": 6.0,
+              "eval_s": 8.0, "replay_s": 1.5, "other_s": 0.6}
+    run = {"protocol": dataclasses.asdict(done), "phases": phases, "wall_s": 182.1,
+           "pretrain_updates": 10, "updates": 160, "train_env_steps": 600,
+           "eval_env_steps": 400, "configured_updates_per_env_step": 0.25,
+           "train_episodes": 12, "eval_episodes": 8, "success_last_n": 0.5,
+           "last_n_episodes": 4, "failed_node": "", "interrupted": False}
+    (Path(done.run_dir) / "run.json").write_text(json.dumps(run))
+    models = cell_time.finished_runs(tmp_path)
+    other_task = cell("drawer-close-v3", "myoe")
+    assert sweep.estimate(other_task, models, 50.0) == (
+        pytest.approx(sum(phases.values()) + sweep.STOP_S), " (cell-time model)")
+    longer = dataclasses.replace(other_task, env_steps=1200)  # twice the counts but pretraining
+    assert sweep.estimate(longer, models, 50.0)[0] == pytest.approx(
+        2 * sum(phases.values()) - phases["pretrain_s"] + sweep.STOP_S)
+    mbc = cell("reach-v3", "mbc")
+    assert sweep.estimate(mbc, models, 50.0) == (
+        sweep.estimate_s(mbc, 50.0), "")
+    text = sweep.describe(grid, tmp_path, sweep.plan(grid, tmp_path), 50.0)
+    assert text.count("(cell-time model)") == 3  # myoe's three other cells

@@ -106,6 +106,41 @@ def report(runs: list[dict], size: CellSize, measured: float | None = None) -> s
     return "\n".join(lines)
 
 
+def model_key(p: Protocol | dict) -> tuple:
+    """What a cell's rates and counts per env step depend on, besides the machine."""
+    get = p.get if isinstance(p, dict) else lambda k, d=None: getattr(p, k, d)
+    return (get("robot"), get("task"), get("agent"), get("preset"), get("recipe"),
+            get("config_overrides", "{}"), get("eval_envs", 0))
+
+
+def finished_runs(root: Path) -> dict[tuple, list[dict]]:
+    """The complete in-process runs with phases under `root`, by model_key."""
+    out: dict[tuple, list[dict]] = {}
+    for path in sorted(Path(root).rglob("run.json")):
+        try:
+            run = json.loads(path.read_text())
+            ok = run.get("phases") and not run.get("interrupted") and not run.get("failed_node")
+            if ok and run["protocol"].get("runner") == "in_process":
+                out.setdefault(model_key(run["protocol"]), []).append(run)
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+            continue
+    return out
+
+
+def predict_cell(p: Protocol, runs: dict[tuple, list[dict]]) -> float | None:
+    """The model's wall time of cell `p` from finished runs of the same key (another task of
+    the same agent and config when none of its own), None when there is none or `p` is not an
+    in-process cell with an env-step budget."""
+    key = model_key(p)
+    same = runs.get(key) or [r for k, rs in runs.items() for r in rs if k[2:] == key[2:]]
+    if not same or p.runner != "in_process" or p.env_steps <= 0:
+        return None
+    size = CellSize.of_protocol(p, float(same[0]["configured_updates_per_env_step"]),
+                                int(same[0].get("pretrain_updates", 0)))
+    seconds = sum(predict(rates(same), size).values())
+    return min(seconds, p.minutes * 60) if p.minutes > 0 else seconds
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("runs", nargs="+", type=Path, help="in-process run directories "

@@ -51,6 +51,7 @@ from myoe_agent.core.conf.presets import DEFAULT_RECIPE
 from myoe_agent.core.runtime.metrics_log import format_duration
 from myoe_agent.tools import launch
 from myoe_agent.tools.child_process import die_with_parent
+from myoe_lab import cell_time
 from myoe_lab.cell_lock import CellLock
 from myoe_lab.grid_yaml import load_grid_yaml
 from myoe_lab.protocol import Protocol
@@ -162,6 +163,15 @@ def estimate_s(protocol: Protocol, steps_per_s: float) -> float:
     return min(limits) + STOP_S
 
 
+def estimate(protocol: Protocol, models: dict, steps_per_s: float) -> tuple[float, str]:
+    """A cell's expected wall time: the cell-time model's from this sweep's finished in-process
+    cells of the same agent and config, else at `steps_per_s`; and which of the two it is."""
+    model = cell_time.predict_cell(protocol, models)
+    if model is not None:
+        return model + STOP_S, " (cell-time model)"
+    return estimate_s(protocol, steps_per_s), ""
+
+
 def measured_rates(root: Path) -> dict[str, float]:
     """Training env steps per second per agent, over the complete runs under `root`."""
     steps: dict[str, float] = {}
@@ -194,21 +204,24 @@ def describe(grid: Grid, root: Path, planned: list[tuple[Cell, Protocol, str]],
     """The dry run's listing: one line per cell and the estimated total, at each agent's
     measured rate (`rates`, train env steps/s) or else `default_rate`."""
     rates = rates or {}
+    models = cell_time.finished_runs(root)
     lines = [f"sweep {grid.name}: {len(planned)} cells ({len(grid.tasks)} tasks x "
              f"{len(grid.agents)} agents x {len(grid.seeds)} seeds) in {root}"]
-    todo = 0.0
+    todo, modelled = 0.0, 0
     for cell, protocol, state in planned:
         note = ""
         if known_agents is not None and cell.agent not in known_agents:
             note = "  (agent not in core.conf.config.AGENTS yet: this run will fail)"
-        rate = rates.get(cell.agent, default_rate)
-        est = 0.0 if state == "done" else estimate_s(protocol, rate)
+        est, how = estimate(protocol, models, rates.get(cell.agent, default_rate))
+        est = 0.0 if state == "done" else est
         todo += est
+        modelled += bool(how) and state != "done"
         lines.append(f"  {cell.label:<32} {cell.agent:<11} seed {cell.seed}  {state:<12} "
-                     f"~{format_duration(est)}{note}")
+                     f"~{format_duration(est)}{'' if state == 'done' else how}{note}")
     used = ", ".join(f"{a} {rates.get(a, default_rate):.0f}" for a in grid.agents)
     lines.append(f"to run: {sum(s != 'done' for *_, s in planned)} cells, estimated "
-                 f"{format_duration(todo)} at train env steps/s {used} ("
+                 f"{format_duration(todo)}, {modelled} of them by the cell-time model, the "
+                 f"others at train env steps/s {used} ("
                  f"{'measured' if rates else 'assumed'}; default {default_rate:.0f}), "
                  f"{STARTUP_S + STOP_S:.0f} s start and stop per cell")
     return "\n".join(lines)
@@ -236,6 +249,14 @@ def run_sweep(grid: Grid, root: Path,
     (root / "sweep.yaml").write_text(yaml.safe_dump(grid_to_dict(grid), sort_keys=False))
     planned = plan(grid, root)
     done = sum(state == "done" for *_, state in planned)
+    models, rates = cell_time.finished_runs(root), measured_rates(root)
+    left = [estimate(p, models, rates.get(c.agent, DEFAULT_STEPS_PER_S))
+            for c, p, state in planned if state != "done"]
+    if left:
+        modelled = sum(bool(how) for _, how in left)
+        print(f"[sweep] {len(left)} cells to run, ~{format_duration(sum(s for s, _ in left))}"
+              f" ({modelled} by the cell-time model of this sweep's finished cells, the "
+              f"rest at train env steps/s)", flush=True)
     counts = {"done": done, "ran": 0, "failed": 0, "busy": 0}
     bar = tqdm(total=len(planned), initial=done, desc=f"sweep {grid.name}", unit="run",
                file=sys.stdout, dynamic_ncols=True)
