@@ -126,6 +126,17 @@ def test_the_controller_ignores_a_frame_with_a_bad_crc(arm, emulator):
     assert emulator.targets()[0] != 10
 
 
+def test_damaged_replies_are_named_as_corruption_and_silence_as_silence(arm, emulator):
+    emulator.corrupt(10_000)  # every frame from now on: feedback and replies
+    with pytest.raises(SerialFault, match=r"damaged frame\(s\) meanwhile.*USB cable"):
+        arm.read_registers(proto.MOTOR_STATUS, 1)
+    emulator.corrupt_frames = 0
+    emulator.silent = True
+    with pytest.raises(SerialFault, match="the arm is silent.*power supply"):
+        arm.read_registers(proto.MOTOR_STATUS, 1)
+    emulator.silent = False
+
+
 def test_an_arm_that_does_not_answer_is_reported_with_causes(emulator):
     emulator.silent = True
     arm = SevenBotArm(CONFIG, emulator.port, retries=1, reply_timeout_s=0.05)

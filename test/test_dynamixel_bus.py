@@ -137,6 +137,22 @@ def test_a_missing_servo_is_named(bus, emulator):
     assert err.value.servo_id == 3
 
 
+def test_a_burst_of_corrupted_replies_is_named_as_corruption_not_as_missing_servos(bus,
+                                                                                  emulator):
+    """Every servo answers, with bad checksums: the cable and noise, not power and IDs."""
+    emulator.corrupt(60)
+    with pytest.raises(DynamixelError, match="damaged.*cable") as err:
+        bus.sync_read(xl430.STATE_ADDR, xl430.STATE_LENGTH, IDS)
+    assert err.value.corrupt and "do not answer" not in str(err.value)
+    assert "power supply" not in str(err.value)
+    emulator.corrupt_replies = 0
+    assert set(bus.sync_read(xl430.STATE_ADDR, xl430.STATE_LENGTH, IDS)) == set(IDS)
+    emulator.drop(3)  # silence is still a missing servo, with the power and ID hints
+    with pytest.raises(DynamixelError, match=r"do not answer.*power.*ID") as err:
+        bus.sync_read(xl430.STATE_ADDR, xl430.STATE_LENGTH, IDS)
+    assert not err.value.corrupt
+
+
 def test_a_closed_port_is_a_lost_link(bus, emulator):
     emulator.hang_up()
     with pytest.raises(DynamixelError, match="lost") as err:

@@ -24,6 +24,9 @@ from myoe_robot_interface.hardware.backend import JointReading, RobotBackend, Se
 CAUSES = ("check the arm's power supply, the USB cable, that the port is the 7Bot's and no "
           "other program holds it, the baud rate (115200), and that the arm runs the V2 "
           "firmware (the 2016 Arduino Due firmware speaks another protocol)")
+CORRUPTION_CAUSES = ("the arm answers, but its frames arrive damaged (bad CRC): check the USB "
+                     "cable and its connector, keep it away from the servos' power lines, and "
+                     "check that nothing else writes to the port")
 LINK_ERRORS = (serial.SerialException, OSError, TypeError)
 
 
@@ -129,6 +132,7 @@ class SevenBotArm(RobotBackend):
     def read_registers(self, addr: int, count: int) -> bytes:
         """Read `count` registers, retrying lost or corrupted replies."""
         with self._io_lock:
+            damaged = self.parser.crc_errors
             for attempt in range(self.retries + 1):
                 while not self._replies.empty():
                     self._replies.get_nowait()
@@ -146,8 +150,11 @@ class SevenBotArm(RobotBackend):
                     self.note_retry(f"no reply to a read of registers {addr}..{addr + count - 1}"
                                     f"; retry {attempt + 1}/{self.retries}")
             self.stats["errors"] += 1
+            damaged = self.parser.crc_errors - damaged
             raise SerialFault(f"no reply to a read of registers {addr}..{addr + count - 1} "
-                              f"after {self.retries + 1} tries")
+                              f"after {self.retries + 1} tries: " + (
+                                  f"{damaged} damaged frame(s) meanwhile; {CORRUPTION_CAUSES}"
+                                  if damaged else f"the arm is silent; {CAUSES}"))
 
     def write_registers(self, addr: int, values: bytes) -> None:
         with self._io_lock:

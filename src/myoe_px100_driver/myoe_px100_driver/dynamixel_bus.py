@@ -19,12 +19,24 @@ from dynamixel_sdk import protocol2_packet_handler as p2
 from myoe_robot_interface.hardware.backend import SerialFault
 
 CAUSES = ("check that the arm's power supply is on (12 V), that the baud rate matches the "
-          "servos' (PincherX-100: 1000000), that the U2D2 adapter is plugged in and is the port "
-          "given, and that no other program holds the port")
+          "servos' (PincherX-100: 1000000), that each servo has its ID of the robot config, that "
+          "the U2D2 adapter is plugged in and is the port given, and that no other program holds "
+          "the port")
+CORRUPTION_CAUSES = ("the servos answer, but their replies arrive damaged (bad checksum or "
+                     "framing): check the bus cable and its connectors at every servo, keep it "
+                     "away from motor power lines, and check that nothing else writes to the "
+                     "port; a lower baud rate is more robust to noise")
 
 
 class DynamixelError(SerialFault):
-    """A bus transaction failed after its retries (servo_id names the servo when known)."""
+    """A bus transaction failed after its retries (servo_id names the servo when known);
+    `corrupt`: a reply came back damaged in at least one try (the servo is there, the line is
+    not clean), where silence in every try means the servo does not answer at all."""
+
+    def __init__(self, message: str, servo_id: int | None = None, link_lost: bool = False,
+                 corrupt: bool = False) -> None:
+        super().__init__(message, servo_id, link_lost)
+        self.corrupt = corrupt
 
 
 class StuffingPacketHandler(p2.Protocol2PacketHandler):
@@ -139,6 +151,7 @@ class DynamixelBus:
         """Run `call()` -> (value, comm result, status error) with retries."""
         with self.lock:
             failures: list[str] = []
+            corrupt = False
             for attempt in range(self.retries + 1):
                 self.stats["transactions"] += 1
                 try:
@@ -153,6 +166,7 @@ class DynamixelBus:
                     return value
                 text = self.ph.getTxRxResult(result)
                 failures.append(text)
+                corrupt |= result == sdk.COMM_RX_CORRUPT
                 if attempt < self.retries:
                     self.stats["retries"] += 1
                     if self.on_retry is not None:
@@ -160,7 +174,7 @@ class DynamixelBus:
                                       f"/{self.retries}")
             self.stats["errors"] += 1
             raise DynamixelError(f"{what}: {_tally(failures)} after {self.retries + 1} tries",
-                                 servo_id)
+                                 servo_id, corrupt=corrupt)
 
     def _note_alert(self, servo_id: int, error: int) -> None:
         if error & p2.ERRBIT_ALERT:
@@ -186,16 +200,25 @@ class DynamixelBus:
                          lambda: self.ph.ping(self.port, servo_id))
 
     def missing(self, servo_ids: list[int]) -> list[int]:
-        """The IDs that do not answer a ping (each with its retries)."""
-        absent = []
+        """The IDs that do not answer a ping (each with its retries): silent in every try."""
+        return self.probe(servo_ids)[0]
+
+    def probe(self, servo_ids: list[int]) -> tuple[list[int], list[int]]:
+        """Ping each of `servo_ids` (with retries): the silent ones, and those that answered
+        only with damaged replies."""
+        silent, damaged = [], []
         for servo_id in servo_ids:
             try:
                 self.ping(servo_id)
             except DynamixelError as err:
                 if err.link_lost:
                     raise
-                absent.append(servo_id)
-        return absent
+                (damaged if err.corrupt else silent).append(servo_id)
+        return silent, damaged
+
+    def _named(self, servo_ids: list[int]) -> str:
+        return ", ".join(f"{self.names[i]} (ID {i})" if i in self.names else str(i)
+                         for i in servo_ids)
 
     def read(self, servo_id: int, address: int, size: int) -> int:
         calls = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx, 4: self.ph.read4ByteTxRx}
@@ -230,12 +253,16 @@ class DynamixelBus:
         except DynamixelError as err:
             if err.link_lost:
                 raise
-            absent = self.missing(servo_ids)
-            if absent:
-                named = ", ".join(f"{self.names[i]} (ID {i})" if i in self.names else str(i)
-                                  for i in absent)
-                raise DynamixelError(f"servo(s) {absent} do not answer: {named} ({CAUSES})",
-                                     absent[0]) from None
+            absent, damaged = self.probe(servo_ids)
+            if absent:  # silence: a servo is missing (its corrupted neighbours named too)
+                also = (f"; servo(s) {damaged} answered with damaged replies ({self._named(
+                    damaged)})" if damaged else "")
+                raise DynamixelError(f"servo(s) {absent} do not answer: {self._named(absent)} "
+                                     f"({CAUSES}){also}", absent[0]) from None
+            if damaged or err.corrupt:
+                who = damaged or servo_ids
+                raise DynamixelError(f"{err} (servo(s) {who}: {self._named(who)}): "
+                                     f"{CORRUPTION_CAUSES}", who[0], corrupt=True) from None
             raise
         for servo_id, error in group.errors.items():  # only the alert bit: the data came
             self._note_alert(servo_id, error)

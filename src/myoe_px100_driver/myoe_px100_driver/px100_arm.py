@@ -16,7 +16,12 @@ from typing import Any
 import numpy as np
 
 from myoe_px100_driver import xl430
-from myoe_px100_driver.dynamixel_bus import CAUSES, DynamixelBus, DynamixelError
+from myoe_px100_driver.dynamixel_bus import (
+    CAUSES,
+    CORRUPTION_CAUSES,
+    DynamixelBus,
+    DynamixelError,
+)
 from myoe_robot_interface.hardware.backend import JointReading, RobotBackend
 
 GRIPPER_MODES = ("pwm", "position")
@@ -99,11 +104,15 @@ class Px100Arm(RobotBackend):
         """Open the port, check every servo answers a ping, set modes and profiles, torque on."""
         self.bus.on_retry = self._relay_retry
         self.bus.open()
-        missing = self.bus.missing(self.ids)
+        missing, damaged = self.bus.probe(self.ids)
         if missing:
             names = ", ".join(self.name(i) for i in missing)
             raise DynamixelError(f"no answer to a ping from servo(s) {names} on {self.port} at "
                                  f"{self.bus.baud_rate} baud: {CAUSES}", missing[0])
+        if damaged:
+            names = ", ".join(self.name(i) for i in damaged)
+            raise DynamixelError(f"only damaged replies to a ping from servo(s) {names} on "
+                                 f"{self.port}: {CORRUPTION_CAUSES}", damaged[0], corrupt=True)
         self.models = {i: self.bus.ping(i) for i in self.ids}
         for servo_id in self.ids:
             self.configure(servo_id)
