@@ -466,3 +466,21 @@ def test_envs_in_groups_act_on_their_own_rows_of_the_state(closing):
         np.testing.assert_array_equal(chunk.columns["action"][:-1, 1],
                                       np.arange(len(chunk.columns["reward"]) - 1))
     assert loop.observe_batch(*[x[2:] for x in envs.rows()], first=3) is None, "past env 3"
+
+
+def test_the_episode_report_says_each_episode_and_the_rate_each_period():
+    from myoe_agent.core.loops.episode_report import EpisodeReport
+
+    clock = Clock()
+    report = EpisodeReport(clock, period_s=30.0)
+    loop, _, _, _ = make_loop()
+    ended = run_episode(loop, episode_id=4, success_at=2)[-1].ended
+    assert report.episode(ended) == ("episode 4 (train) | 4 steps | return 4.00 | success True "
+                                     "| policy v0 | 1 train, 0 eval episodes")
+    assert report.rate(0, 0) is None, "the first call starts the clock"
+    clock.now += 10
+    assert report.rate(40, 1) is None
+    clock.now += 30
+    assert report.rate(400, 5) == ("10.0 env steps/s, 5 episodes in the last 40 s (400 env "
+                                   "steps in all)")
+    loop.close()

@@ -224,3 +224,29 @@ def test_an_error_fails_the_run_unless_the_shutdown_caused_it(tmp_path, counted)
                 loop.run()
             assert loop.failed == "training stopped: RuntimeError: publisher gone"
             assert loop.checkpoints.latest() is None
+
+
+def test_the_learner_says_why_it_waits_and_when_updates_start(tmp_path, counted):
+    """A replay too small to sample: the learner says so with the replay's counts, then, once
+    episodes came, that the online updates start."""
+    service = ReplayService(SPEC, str(tmp_path / "replay"), ReplayConfig(
+        samples_per_insert=0.0, min_size_to_sample=2 * ROWS, max_sample_wait_s=0.0))
+
+    class ArrivingLog(Log):
+        """Two episodes come in as the learner says it waits for the third time."""
+
+        def info(self, text):
+            self.lines.append(("info", text))
+            if self.said("info", "waiting for the replay") == 3:
+                for i in range(2):
+                    assert service.insert(Chunk(episode(200 + i), "actor", i, 0, True)).accepted
+
+    agent, log = make_agent(), ArrivingLog()
+    loop = LearnerLoop(agent, LearnerSettings(max_updates=2, log_every_s=0.0, prefetch_depth=0),
+                       service_sample(service, agent.sequence_length), lambda w: None, log,
+                       replay_stats=service.stats, clock=Clock())
+    loop.run()
+    assert log.said("info", "waiting for the replay before update 0: the replay holds 0 "
+                    f"steps, sampling starts at {2 * ROWS}") == 3
+    assert log.said("info", "online updates start at update 0") == 1
+    assert agent.step == 2

@@ -34,6 +34,7 @@ from rclpy.task import Future
 
 from myoe_agent import tensor_conversions
 from myoe_agent.core.loops.actor_loop import ActorLoop, ActorSettings
+from myoe_agent.core.loops.episode_report import EpisodeReport
 from myoe_agent.core.runtime.agent_choice import AgentChoice, make_agent
 from myoe_agent.nodes.actor_io import BatchIO, SingleIO
 from myoe_agent.nodes.ratio_hold import RatioHold, check_setting, holds_for_learner
@@ -66,6 +67,7 @@ class ActorNode(Node):
         self.agent = make_agent(self.agent_choice, spec)
         n = self.spec_waiter.num_envs
         self.loop = ActorLoop(self.agent, spec, self.settings, self.get_logger(), num_envs=n)
+        self.report = EpisodeReport(self.loop.clock)
         self.pub_result = self.create_publisher(EpisodeResult, "episode_result", qos.STEPS)
         # a robot of N > 1 envs (a batched sim bridge) starts an env's next episode itself;
         # one of one env (a driver) waits for the actor's reset (get_spec's num_envs says which)
@@ -165,6 +167,10 @@ class ActorNode(Node):
                 stamp=self.get_clock().now().to_msg()))).add_done_callback(self.on_insert_answer)
         for end in ended:
             self.pub_result.publish(EpisodeResult(actor=self._name, **dataclasses.asdict(end)))
+            self.get_logger().info(self.report.episode(end))
+        if ended and (line := self.report.rate(self.loop.counts["env_steps"],
+                                               self.loop.episodes_done)):
+            self.get_logger().info(line)
 
     def on_insert_answer(self, future) -> None:
         answer = future.result()

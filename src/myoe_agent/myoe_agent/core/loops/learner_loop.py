@@ -271,7 +271,7 @@ class LearnerLoop:
     def online_phase(self) -> None:
         """Online updates until stopped or max_updates, with the periodic weights, checkpoints,
         progress lines and metric rows."""
-        rate, last_log = RateMeter(), self.clock()
+        rate, last_log, first = RateMeter(), self.clock(), True
         last_ckpt, waited = last_log, self.counters["batch_wait_s"]
         with self._prefetcher(self.batches.update, "online") as prefetch:
             while not self.stopping():
@@ -279,7 +279,14 @@ class LearnerLoop:
                     break
                 batches = self._next(prefetch)
                 if batches is None:
+                    if (now := self.clock()) - last_log >= self.settings.log_every_s:
+                        self.log.info(f"waiting for the replay before update {self.agent.step}:"
+                                      f" {self.batches.waiting or 'no batch yet'}")
+                        last_log = now  # (say why, with its counts)
                     continue
+                if first:
+                    self.log.info(f"online updates start at update {self.agent.step}")
+                    first = False
                 metrics = self.update(batches)
                 now = self.clock()
                 if now - last_ckpt >= self.settings.checkpoint_every_s:

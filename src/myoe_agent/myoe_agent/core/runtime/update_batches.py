@@ -53,6 +53,7 @@ class ReplayBatches:
         self.demo_rows = demo_rows  # demo sequences per main batch; 0 once the replay has none
         self.use_positive = use_positive
         self.on_no_demos = on_no_demos
+        self.waiting = ""  # why the last main batch was not ready ('' once it was)
 
     def demos(self, cancel: threading.Event) -> Columns | None:
         """A pretraining batch of demo sequences, or None (ask again); NoDemos when the replay
@@ -64,8 +65,8 @@ class ReplayBatches:
 
     def update(self, cancel: threading.Event) -> UpdateBatches | None:
         """A main batch (with demo sequences) and a positive one, or None (ask again)."""
-        batch, _ = self.sample("main", self.batch_size, 1.0, cancel)
-        if batch is None:
+        batch, self.waiting = self.sample("main", self.batch_size, 1.0, cancel)
+        if batch is None:  # `waiting`: the replay's reason, for the learner to say
             return None
         mixed = 0
         if self.demo_rows:
