@@ -261,7 +261,8 @@ def test_demos_are_expert_pinned_in_both_tables_and_never_copied(tmp_path):
 
 
 def test_unusable_demos_stop_the_server_with_their_name(tmp_path):
-    with pytest.raises(ReplayError, match="does not exist"):
+    with pytest.raises(ReplayError, match=r"does not exist: record the demos first.*or start "
+                       r"without demos \(demo_paths: \[\]"):
         make(tmp_path, demos=[str(tmp_path / "nowhere")])
     (tmp_path / "empty").mkdir()
     with pytest.raises(ReplayError, match="no \\*.safetensors"):

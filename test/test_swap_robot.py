@@ -12,6 +12,7 @@ presses the success key once.
 from __future__ import annotations
 
 import json
+import re
 import signal
 import time
 from pathlib import Path
@@ -284,3 +285,16 @@ def test_the_shipped_robot_bringups_use_the_simulations_agent():
         assert real["agent"] == sim["agent"], path.name
         assert real["num_actors"] == 1
         assert real["robot"]["parameters"]["emulate"] is False  # the real arm by default
+
+
+def test_the_dry_run_in_each_bringup_comment_is_the_one_run_here():
+    """The `--set`s a shipped robot bringup's comment gives for a try on the emulated arm are
+    among this file's run (emulated, no demos): so the dry run works as written."""
+    for robot, path in DRIVER_BRINGUP.items():
+        comment = "".join(line for line in path.read_text().splitlines(True)
+                          if line.startswith("#"))
+        sets = dict(s.split("=", 1) for s in re.findall(r"--set (\S+)", comment))
+        assert sets, path.name
+        for key, value in sets.items():
+            ours = RUN.get(key, ROBOT[robot].get(key.removeprefix("robot.parameters.")))
+            assert yaml.safe_load(value) == ours, (path.name, key)

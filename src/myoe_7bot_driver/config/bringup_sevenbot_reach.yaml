@@ -2,7 +2,8 @@
 # real-robot task: 125 training episodes from 5 demos of 10 steps, success over the last 20).
 #   ./myoe run myoe_agent bringup --config <share of myoe_7bot_driver>/config/bringup_sevenbot_reach.yaml
 #   (or the path src/myoe_7bot_driver/config/bringup_sevenbot_reach.yaml in this workspace)
-#   --set robot.parameters.emulate=true    tries it on the emulated arm
+#   --set robot.parameters.emulate=true --set replay_server.parameters.demo_paths=[]
+#                                          tries it on the emulated arm, without demos
 run_dir: runs/bringup-7bot-reach
 num_actors: 1                      # one arm: the robot runs in /a0
 agent:

@@ -2,7 +2,8 @@
 # 125 training episodes from 5 demos of 10 steps; success comes from success_key).
 #   ./myoe run myoe_agent bringup --config src/myoe_px100_driver/config/bringup_px100_block_picking.yaml
 #   and, in another terminal:  ./myoe run myoe_px100_driver success_key --ros-args -r __ns:=/a0
-#   --set robot.parameters.emulate=true    tries it on the emulated arm
+#   --set robot.parameters.emulate=true --set replay_server.parameters.demo_paths=[]
+#                                          tries it on the emulated arm, without demos
 run_dir: runs/bringup-px100-block-picking
 num_actors: 1                      # one arm: the robot runs in /a0
 agent:

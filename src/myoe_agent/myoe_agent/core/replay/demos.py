@@ -34,7 +34,12 @@ def demo_files(paths: Iterable[str]) -> list[Path]:
         elif path.is_file():
             files.append(path)
         else:
-            raise ReplayError(f"demo path {path} does not exist")
+            raise ReplayError(
+                f"demo path {path} does not exist: record the demos first (README, 'Recording "
+                f"demonstrations': record_demo, then bag_to_episodes --out {path}), or start "
+                "without demos (demo_paths: [], e.g. bringup --set "
+                "replay_server.parameters.demo_paths=[]: no pretraining, and the learner "
+                "starts once the replay holds its first batch)")
     return files
 
 
