@@ -134,3 +134,41 @@ def test_the_actor_retries_a_failed_reset_then_ends_the_run_with_the_drivers_rea
     assert err.count("reset failed: moving to the reset pose") == 2  # the driver, both times
     assert "reset failed (1/2)" in err and "ending the run" in err  # the actor
     assert actor.counts["env_steps"] == 0
+
+
+def test_sigint_in_the_middle_of_a_reset_ends_at_the_sleep_pose_with_torque_off(ros):
+    """The driver as its own process on an emulated bus of this one (its torque-enable
+    registers read back here): Ctrl-C while a slow reset moves the arm stops that motion at its
+    next period, then the sleep move gets its full time, then torque goes off."""
+    import signal
+    import subprocess
+    import sys
+
+    from myoe_px100_driver.emulator import DynamixelBusEmulator
+
+    emu = DynamixelBusEmulator(dict(zip(range(1, 6), SLEEP)))
+    argv = [sys.executable, "-m", "myoe_px100_driver.px100_node", "--ros-args", "-r",
+            "__ns:=/sigint", "-p", f"port:={emu.port}", "-p", "latency_timer_ms:=50.0",
+            "-p", "shutdown_mode:=sleep", "-p", "reset_speed_rad_s:=0.25",
+            "-p", "control_rate_hz:=20.0"]
+    proc = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True)
+    try:
+        reset = ros.node("sigint_client").create_client(Reset, "/sigint/reset")
+        assert reset.wait_for_service(timeout_sec=60.0), "the driver did not come up"
+        answer = reset.call_async(Reset.Request())
+        moved = lambda: max(abs(s.position - p) for s, p in zip(emu.servos.values(), SLEEP))  # noqa: E731
+        ros.spin_until(lambda: moved() > 0.15, 30, "the reset motion to be under way")
+        assert not answer.done(), "the reset ended before the interrupt: make it slower"
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=90)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        servos = list(emu.servos.values())
+        emu.close()
+    assert proc.returncode == 0, err
+    assert "reset failed: moving to the reset pose: stopped (shutdown)" in err, err
+    assert "not reached" not in err and "torque stays ON" not in err, err
+    np.testing.assert_allclose([s.position for s in servos], SLEEP, atol=0.06)
+    assert not any(s.torque for s in servos), "torque left on"

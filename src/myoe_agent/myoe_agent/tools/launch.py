@@ -183,24 +183,29 @@ class Graph:
         return bool(ending) and all(n.process.poll() == 0 for n in ending)
 
     def stop(self, grace_s: float = 30.0) -> dict[str, int]:
-        """SIGINT every node still running (learner last, so actors stop sending first), wait,
-        then SIGTERM, then SIGKILL. Returns each node's exit code."""
-        order = [n for n in self.nodes if n.name != "learner"] + \
+        """Stop the robots first and wait for them (a driver's clean stop moves the arm to its
+        sleep pose and turns torque off while the rest still runs), then every other node
+        (learner last, so actors stop sending first): SIGINT, wait, then SIGTERM, then SIGKILL.
+        Returns each node's exit code."""
+        robots = [n for n in self.nodes if n.name.endswith("/robot")]
+        others = [n for n in self.nodes if n not in robots and n.name != "learner"] + \
             [n for n in self.nodes if n.name == "learner"]
-        for node in order:
-            if node.process and node.process.poll() is None:
-                node.process.send_signal(signal.SIGINT)
-        for sig, wait in ((None, grace_s), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
-            if sig is not None:
-                for node in order:
-                    if node.process and node.process.poll() is None:
-                        node.process.send_signal(sig)
-            end = time.monotonic() + wait
-            while time.monotonic() < end and any(
-                    n.process and n.process.poll() is None for n in order):
-                time.sleep(0.1)
+        for group in (robots, others):
+            _stop_processes(group, grace_s)
         self._tmp.cleanup()
         return {n.name: n.process.returncode for n in self.nodes if n.process}
+
+
+def _stop_processes(nodes: list[NodeProcess], grace_s: float) -> None:
+    """SIGINT each of `nodes` still running, wait up to `grace_s`, then SIGTERM, then SIGKILL."""
+    for sig, wait in ((signal.SIGINT, grace_s), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+        for node in nodes:
+            if node.process and node.process.poll() is None:
+                node.process.send_signal(sig)
+        end = time.monotonic() + wait
+        while time.monotonic() < end and any(
+                n.process and n.process.poll() is None for n in nodes):
+            time.sleep(0.1)
 
 
 # Discovery on this host mostly takes well under a second, but when the first announcements

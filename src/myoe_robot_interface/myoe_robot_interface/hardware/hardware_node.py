@@ -18,6 +18,10 @@ behaves), and the motions between episodes (reset, sleep, the clean stop on shut
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
+
 from diagnostic_msgs.msg import DiagnosticArray
 from myoe_msgs.msg import Action, Observation
 from myoe_msgs.srv import GetSpec, Reset, Stats
@@ -144,7 +148,8 @@ class HardwareNode(SafetyServices, NodeOutputs, Node):
         """Clean stop (`ResetSequence.shutdown`: end the episode, then what shutdown_mode
         says); close the port, the camera and the emulator."""
         if getattr(self, "resets", None) is not None:
-            self.resets.shutdown()
+            with _repeated_interrupts_said(self.get_logger()):  # a 2nd Ctrl-C would cut it
+                self.resets.shutdown()
         if getattr(self, "backend", None) is not None:
             self.backend.close()
         if self.camera is not None:
@@ -152,3 +157,19 @@ class HardwareNode(SafetyServices, NodeOutputs, Node):
         if self.emulator is not None:
             self.emulator.close()
         super().destroy_node()
+
+
+@contextlib.contextmanager
+def _repeated_interrupts_said(log):
+    """SIGINT while the clean stop moves the arm is said, not obeyed (in the main thread; a
+    SIGTERM or SIGKILL still ends the process)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, lambda *_: log.warn(
+        "the clean stop is under way (the arm moves to its shutdown pose, then torque off); "
+        "SIGTERM ends the driver at once"))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)

@@ -17,11 +17,13 @@ from myoe_robot_interface.hardware.safety import SafetyLimiter
 def move_to(backend: RobotBackend, limiter: SafetyLimiter, pose: np.ndarray, *, speed: float,
             tolerance: float, timeout: float, stop: threading.Event,
             lock: threading.RLock | None = None,
-            on_reading: Callable[[JointReading], None] | None = None, clock=None) -> str:
+            on_reading: Callable[[JointReading], None] | None = None, clock=None,
+            stopped_by: Callable[[], str] = lambda: "e-stop") -> str:
     """Step towards `pose` at `speed` rad/s (capped by each joint's limit), one control period
     at a time, through the limiter. Returns '' once every joint is within `tolerance`, else why
     not (timeout, `stop` set): then the arm is already told to hold the position just
-    measured, and the answer names every joint that is off, with its distance. SerialFault
+    measured, and the answer names every joint that is off, with its distance (`stopped_by()`
+    names what set `stop`). SerialFault
     propagates. `clock` (now() and sleep(s), seconds) times it; None: the monotonic clock."""
     lock = lock or threading.RLock()
     now, sleep = (time.monotonic, time.sleep) if clock is None else (clock.now, clock.sleep)
@@ -29,7 +31,7 @@ def move_to(backend: RobotBackend, limiter: SafetyLimiter, pose: np.ndarray, *, 
     deadline = now() + timeout
     while True:
         if stop.is_set():
-            return "stopped (e-stop)"
+            return f"stopped ({stopped_by()})"
         with lock:
             reading = backend.read()
             if on_reading is not None:

@@ -14,6 +14,7 @@ the arm is: off anywhere else the PX100 falls.
 from __future__ import annotations
 
 import dataclasses
+import threading
 from collections.abc import Callable
 from typing import Any
 
@@ -39,6 +40,8 @@ class ResetSequence:
                  sleep_pose: Callable[[], np.ndarray]) -> None:
         self.machine, self.reset_pose, self.sleep_pose = machine, reset_pose, sleep_pose
         self.rng = np.random.default_rng()
+        self.moving = threading.Lock()  # held by the one motion under way
+        self.stopped_by = "e-stop"  # what a stopped motion says stopped it
 
     def reset(self, seed: int = -1) -> ResetAnswer:
         """End the running episode, move to the reset pose, start the next one (`seed` >= 0
@@ -96,12 +99,25 @@ class ResetSequence:
         return not error, error or "at the sleep pose"
 
     def shutdown(self) -> None:
-        """Clean stop: end the episode, hold, then what shutdown_mode says (hold, sleep then
-        torque off, torque_off). A sleep pose not reached leaves the torque on."""
+        """Clean stop from any state: the motion under way (a reset, a sleep) ends at its next
+        period, the episode ends, then what shutdown_mode says (hold, sleep then torque off,
+        torque_off), the sleep move with its full time. A sleep pose not reached leaves the
+        torque on, and says so; a fault or torque off moves nothing."""
         m = self.machine
+        self.stopped_by = "shutdown"
+        m.stop_motion.set()
+        with self.moving:  # the motion under way has returned
+            if m.phase is not Phase.TORQUE_OFF:  # (an e-stop's stop stays until torque_enable)
+                m.stop_motion.clear()
         m.end_running_episode("shutdown")
         mode = m.settings.shutdown_mode
-        if m.phase in (Phase.FAULT, Phase.TORQUE_OFF) or m.teach:
+        if m.phase is Phase.FAULT:
+            m.log.error(f"shutdown in FAULT ({m.fault_message}): nothing is commanded, so the "
+                        "servos keep the torque they had and the arm is NOT at its sleep pose; "
+                        "fix the link, start the driver again and stop it to reach the sleep "
+                        "pose")
+            return
+        if m.phase is Phase.TORQUE_OFF or m.teach:
             return
         error = self.move_to(self.sleep_pose(), "the sleep pose") if mode == "sleep" else ""
         if error:
@@ -121,10 +137,11 @@ class ResetSequence:
             m.last_reading = reading
             m.outputs.publish_joint_state(reading)
 
-        ok, error = m.io(lambda: motion.move_to(
-            m.backend, m.gate.limiter, pose, speed=s.reset_speed_rad_s,
-            tolerance=s.reset_tolerance_rad, timeout=s.reset_timeout_s, stop=m.stop_motion,
-            lock=m.lock, on_reading=seen, clock=m.clock))
+        with self.moving:
+            ok, error = m.io(lambda: motion.move_to(
+                m.backend, m.gate.limiter, pose, speed=s.reset_speed_rad_s,
+                tolerance=s.reset_tolerance_rad, timeout=s.reset_timeout_s, stop=m.stop_motion,
+                lock=m.lock, on_reading=seen, clock=m.clock, stopped_by=lambda: self.stopped_by))
         if not ok or error:  # hold what was measured last, never the target before the motion
             m.hold(m.last_reading.position)
             return f"moving to {what} failed: {m.fault_message}" if not ok \
