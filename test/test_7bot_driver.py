@@ -121,3 +121,30 @@ def test_a_pty_closed_mid_run_faults_cleanly(ros):
 def test_a_rate_finer_than_one_degree_per_tick_is_refused(ros):
     with pytest.raises(ValueError, match="1-degree resolution"):
         driver(ros, control_rate_hz=100.0, reset_speed_rad_s=0.5, watchdog_timeout_s=0.5)
+
+
+def test_an_arm_that_goes_silent_is_lost_then_rearmed_when_it_answers(ros, capfd):
+    """The 7Bot's link is the whole arm: silent on a port still open, every joint is lost
+    (NaN), the episode ends and resets are refused; answering again, it is re-armed after
+    rearm_after_reads clean reads, holding where it is, and a reset starts an episode."""
+    from sensor_msgs.msg import JointState
+
+    node = driver(ros, rearm_after_reads=3)
+    c = client(ros, lambda obs: None)
+    states = []
+    ros.node("joint_watch").create_subscription(JointState, "joint_states", states.append, 50)
+    assert ros.call(c.cli_reset, Reset.Request()).success
+    node.emulator.silent = True
+    ros.spin_until(lambda: node.episode.lost_joints.lost, 20, "the arm lost")
+    ros.spin_until(lambda: c.episodes[-1][-1].is_last, 10, "the episode's end")
+    seen = len(states)
+    ros.spin_until(lambda: len(states) >= seen + 3, 20, "joint states while it is silent")
+    assert all(np.isnan(msg.position).all() for msg in states[seen:seen + 3])
+    refused = ros.call(c.cli_reset, Reset.Request())
+    assert not refused.success and "re-arm them first" in refused.message
+    node.emulator.silent = False
+    ros.spin_until(lambda: not node.episode.lost_joints.lost, 20, "the arm re-armed")
+    assert node.emulator.status == proto.STATUS_SERVO
+    assert "re-armed" in capfd.readouterr().err
+    assert ros.call(c.cli_reset, Reset.Request()).success
+    assert node.phase is not Phase.FAULT

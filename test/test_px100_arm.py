@@ -191,9 +191,17 @@ def test_a_rebooted_pwm_gripper_gets_goal_pwm_0_before_its_torque(emulator):
 
 
 def test_a_servo_lost_mid_run_is_named_with_its_joint_and_the_causes(arm, emulator):
+    """The others read on; the lost one is NaN, named with the causes, until re-armed."""
     arm.read()
     emulator.drop(3)
-    with pytest.raises(DynamixelError) as err:
-        arm.read()
-    assert "do not answer: elbow (ID 3)" in str(err.value) and "power" in str(err.value)
-    assert arm.servo_name(err.value.servo_id) == "elbow (ID 3)"  # how the node logs it
+    reading = arm.read()
+    assert reading.lost == (2,) and reading.back == ()
+    assert np.isnan(reading.position[2]) and np.isfinite(np.delete(reading.position, 2)).all()
+    level, message = arm.health()
+    assert level == "error" and "do not answer: elbow (ID 3)" in message and "power" in message
+    assert arm.rearm() == [] and arm.lost == {3}, "silent still: nothing re-armed"
+    emulator.plug(3)
+    time.sleep(0.6)  # the lost servo is pinged at most every 0.5 s
+    assert arm.read().back == (2,)
+    assert arm.rearm() == [2] and arm.read().lost == ()
+    assert emulator.servos[3].torque

@@ -11,6 +11,7 @@ from std_srvs.srv import Trigger
 from test_px100_driver import RATE, SLEEP, TARGET, client, driver
 
 from myoe_px100_driver import xl430
+from myoe_robot_interface.hardware.hardware_node import Phase
 
 RESET = [0.0, -0.4, 0.6, 0.7, 0.0]  # px100.yaml's reset pose
 
@@ -172,3 +173,59 @@ def test_sigint_in_the_middle_of_a_reset_ends_at_the_sleep_pose_with_torque_off(
     assert "not reached" not in err and "torque stays ON" not in err, err
     np.testing.assert_allclose([s.position for s in servos], SLEEP, atol=0.06)
     assert not any(s.torque for s in servos), "torque left on"
+
+
+def test_a_servo_unplugged_and_plugged_back_is_rearmed_without_a_restart(ros, capfd):
+    """The elbow unplugged mid-episode: the episode ends, the other joints keep coming with the
+    elbow as NaN (never its last value), resets are refused; plugged back (power-cycled: torque
+    off), it is re-armed after rearm_after_reads clean reads, its goal at where it is (no jump),
+    and the next reset starts an episode."""
+    from sensor_msgs.msg import JointState
+
+    node, c = driver(ros, reset_pose=RESET, rearm_after_reads=3), client(ros)
+    states = []
+    ros.node("joint_watch").create_subscription(JointState, "joint_states", states.append, 50)
+    assert ros.call(c.cli_reset, Reset.Request()).success
+    ros.spin_until(lambda: len(c.episodes[-1]) >= 3, 10, "the episode under way")
+    node.emulator.drop(3)
+    ros.spin_until(lambda: node.episode.lost_joints.lost, 10, "the elbow lost")
+    ros.spin_until(lambda: c.episodes[-1][-1].is_last, 10, "the episode's end")
+    assert not c.episodes[-1][-1].success
+    elbow = states[0].name.index("elbow")
+    ros.spin_until(lambda: any(np.isnan(m.position[elbow]) for m in states), 20,
+                   "a joint state with the elbow lost")
+    first = next(i for i, m in enumerate(states) if np.isnan(m.position[elbow]))
+    ros.spin_until(lambda: len(states) >= first + 10, 20, "joint states while the elbow is lost")
+    for msg in states[first:first + 10]:  # from the first NaN on: never a stale value again
+        assert np.isnan(msg.position[elbow])
+        assert np.isfinite(np.delete(np.array(msg.position), elbow)).all()
+    refused = ros.call(c.cli_reset, Reset.Request())
+    assert not refused.success and "lost elbow: re-arm them first" in refused.message
+    node.emulator.plug(3)
+    elbow = node.emulator.servos[3]
+    assert not elbow.torque, "a power-cycled servo comes back with torque off"
+    ros.spin_until(lambda: not node.episode.lost_joints.lost, 20, "the elbow re-armed")
+    assert elbow.torque
+    goal = xl430.ticks_to_rad(elbow.get(xl430.GOAL_POSITION, 4, signed=True))
+    assert abs(goal - elbow.position) < 0.02, "torque came on with the goal at where it is"
+    err = capfd.readouterr().err
+    assert "lost elbow: no answer" in err and "re-armed elbow (they answered 3 reads" in err
+    assert ros.call(c.cli_reset, Reset.Request()).success
+    ros.spin_until(lambda: c.episodes[-1][-1].is_last, 20, "an episode after the re-arm")
+    assert node.phase is not Phase.FAULT
+
+
+def test_with_rearm_after_reads_0_only_the_rearm_service_brings_a_servo_back(ros):
+    node = driver(ros, rearm_after_reads=0)
+    rearm = ros.node("rearm_client").create_client(Trigger, "rearm")
+    assert ros.call(rearm, Trigger.Request()).message == "no joint is lost"
+    node.emulator.drop(2)
+    ros.spin_until(lambda: node.episode.lost_joints.lost, 10, "the shoulder lost")
+    answer = ros.call(rearm, Trigger.Request())
+    assert not answer.success and "shoulder still do not answer" in answer.message
+    node.emulator.plug(2)
+    ros.spin_for(1.0)  # answering again, but re-armed only when asked
+    assert node.episode.lost_joints.lost
+    answer = ros.call(rearm, Trigger.Request())
+    assert answer.success and answer.message.startswith("re-armed shoulder")
+    assert node.emulator.servos[2].torque and not node.episode.lost_joints.lost

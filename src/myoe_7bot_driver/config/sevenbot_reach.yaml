@@ -29,6 +29,7 @@
     shutdown_mode: hold         # hold | sleep (sleep pose, then forceless) | torque_off
     reboot_on_reset: false      # no effect: the 7Bot reports no servo hardware errors
     max_consecutive_errors: 5
+    rearm_after_reads: 10       # a lost servo (unplugged) answering again this many reads: re-armed (0: rearm service only)
     camera_device: ""
     camera_name: front
     image_height: 64

@@ -9,6 +9,7 @@ read at start-up and reported, not changed).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import queue
 import threading
@@ -50,6 +51,8 @@ class SevenBotArm(RobotBackend):
         # feedback older than this is stale (then read() polls): three frames' worth at least
         self.feedback_timeout_s = max(feedback_timeout_s, 3.0 / feedback_rate_hz)
         self.stats = {"frames": 0, "crc_errors": 0, "retries": 0, "errors": 0, "polls": 0}
+        self.torque_on = False
+        self.lost = False  # the arm stopped answering on a port still open: until rearm()
         self.parser = proto.FrameParser(requests=False)
         self.firmware: dict[str, str] = {}
         self._serial: serial.Serial | None = None
@@ -99,17 +102,40 @@ class SevenBotArm(RobotBackend):
     # --- the control loop --------------------------------------------------------------------
 
     def read(self) -> JointReading:
+        """The latest angles; an arm that stops answering on a port still there is lost as a
+        whole (NaN, every joint) until rearm(), once its feedback comes again."""
         self._check_link()
         with self._lock:
             fresh = self._angles is not None and \
                 time.monotonic() - self._stamp <= self.feedback_timeout_s
         if not fresh:  # feedback stopped (or a corrupted frame): ask directly
             self.stats["polls"] += 1
-            self._store_angles(self.read_registers(proto.ANGLE_FEEDBACK, proto.SERVOS))
+            try:
+                self._store_angles(self.read_registers(proto.ANGLE_FEEDBACK, proto.SERVOS))
+            except SerialFault as err:
+                if err.link_lost or self._angles is None:
+                    raise
+                self.lost = True
+                everything = tuple(range(proto.SERVOS))
+                return JointReading(position=np.full(proto.SERVOS, np.nan),
+                                    velocity=np.full(proto.SERVOS, np.nan),
+                                    effort=np.full(proto.SERVOS, np.nan), lost=everything)
         with self._lock:
-            return JointReading(position=self.to_radians(self._angles),
-                                velocity=np.radians(self._velocity * self.direction),
-                                effort=np.zeros(proto.SERVOS), stamp=self._stamp)
+            reading = JointReading(position=self.to_radians(self._angles),
+                                   velocity=np.radians(self._velocity * self.direction),
+                                   effort=np.zeros(proto.SERVOS), stamp=self._stamp)
+        if not self.lost:
+            return reading
+        everything = tuple(range(proto.SERVOS))  # it answers again: lost until re-armed
+        return dataclasses.replace(reading, position=np.full(proto.SERVOS, np.nan),
+                                   lost=everything, back=everything)
+
+    def rearm(self) -> list[int]:
+        """The arm answers again: servo mode holding its present angles (as at connect) when
+        it had torque, else forceless."""
+        self.lost = False
+        self.set_torque(self.torque_on)
+        return list(range(proto.SERVOS))
 
     def write(self, targets: np.ndarray) -> None:
         degrees = np.clip(np.rint(self.to_degrees(targets)), 0, 180).astype(int)
@@ -123,6 +149,7 @@ class SevenBotArm(RobotBackend):
         for attempt in range(self.retries + 1):
             self.write_registers(proto.MOTOR_STATUS, bytes([status]))
             if self.read_registers(proto.MOTOR_STATUS, 1)[0] == status:
+                self.torque_on = enabled
                 return
             self.note_retry(f"motor status {status} did not stick; retry {attempt + 1}")
         raise SerialFault(f"the 7Bot did not take motor status {status}")
@@ -218,6 +245,11 @@ class SevenBotArm(RobotBackend):
         except LINK_ERRORS:
             pass
         self._serial = None
+
+    def health(self) -> tuple[str, str]:
+        if self.lost:
+            return "error", "the arm does not answer (power? cable?); it is re-armed once it does"
+        return "ok", ""
 
     def info(self) -> dict[str, str]:
         return dict(self.firmware, port=self.port, baud_rate=str(self.baud_rate),

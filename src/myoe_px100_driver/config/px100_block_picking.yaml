@@ -27,6 +27,7 @@
                                 # stays on) | torque_off
     reboot_on_reset: false      # true: a reset reboots a servo with a hardware error (overload)
     max_consecutive_errors: 5
+    rearm_after_reads: 10       # a lost servo (unplugged) answering again this many reads: re-armed (0: rearm service only)
     camera_device: ""           # e.g. /dev/video0 to put a camera image in every observation
     camera_name: front
     image_height: 64

@@ -34,9 +34,10 @@ class DynamixelError(SerialFault):
     not clean), where silence in every try means the servo does not answer at all."""
 
     def __init__(self, message: str, servo_id: int | None = None, link_lost: bool = False,
-                 corrupt: bool = False) -> None:
+                 corrupt: bool = False, silent: tuple[int, ...] = ()) -> None:
         super().__init__(message, servo_id, link_lost)
         self.corrupt = corrupt
+        self.silent = silent  # a sync read's servos that answer no ping
 
 
 class StuffingPacketHandler(p2.Protocol2PacketHandler):
@@ -199,6 +200,18 @@ class DynamixelBus:
         return self._run(f"ping of servo {servo_id}", servo_id,
                          lambda: self.ph.ping(self.port, servo_id))
 
+    def answers(self, servo_id: int) -> bool:
+        """One ping, no retry: whether the servo answers now (a lost one, tick by tick)."""
+        with self.lock:
+            try:
+                _, result, _ = self.ph.ping(self.port, servo_id)
+            except (serial.SerialException, OSError, termios.error, TypeError) as err:
+                self.port.is_using = False
+                raise DynamixelError(f"ping of servo {servo_id}: serial link to "
+                                     f"{self.port_name} lost ({err})", servo_id,
+                                     link_lost=True) from None
+            return result == sdk.COMM_SUCCESS
+
     def missing(self, servo_ids: list[int]) -> list[int]:
         """The IDs that do not answer a ping (each with its retries): silent in every try."""
         return self.probe(servo_ids)[0]
@@ -258,7 +271,8 @@ class DynamixelBus:
                 also = (f"; servo(s) {damaged} answered with damaged replies ({self._named(
                     damaged)})" if damaged else "")
                 raise DynamixelError(f"servo(s) {absent} do not answer: {self._named(absent)} "
-                                     f"({CAUSES}){also}", absent[0]) from None
+                                     f"({CAUSES}){also}", absent[0],
+                                     silent=tuple(absent)) from None
             if damaged or err.corrupt:
                 who = damaged or servo_ids
                 raise DynamixelError(f"{err} (servo(s) {who}: {self._named(who)}): "

@@ -188,6 +188,13 @@ class DynamixelBusEmulator(PtyEmulator):
         """The servo stops answering (unplugged, unpowered, wrong ID)."""
         self.missing.add(servo_id)
 
+    def plug(self, servo_id: int) -> None:
+        """A dropped servo answers again, as after a power cycle: its RAM back at the defaults
+        (torque off, the goal at its present position), its EEPROM kept."""
+        with self.lock:
+            self.servos[servo_id].reboot()
+            self.missing.discard(servo_id)
+
     def block(self, servo_id: int) -> None:
         """An obstacle holds the joint where it is: it moves no more, whatever its goal."""
         with self.lock:

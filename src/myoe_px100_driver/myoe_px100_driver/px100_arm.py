@@ -26,6 +26,7 @@ from myoe_robot_interface.hardware.backend import JointReading, RobotBackend
 
 GRIPPER_MODES = ("pwm", "position")
 RAD_S_PER_PWM = xl430.NO_LOAD_SPEED / xl430.PWM_MAX  # an unloaded XL430's speed per PWM unit
+PING_LOST_S = 0.5  # a lost servo is pinged at most this often (a silent ping waits its timeout)
 
 
 def gripper_pwm(error: float, period_s: float, gain: float, limit: float,
@@ -88,6 +89,10 @@ class Px100Arm(RobotBackend):
         self.hardware_errors: dict[int, list[str]] = {}
         self._position = np.zeros(self.limits.size)
         self.torque_on = False
+        self.lost: set[int] = set()  # servo IDs that stopped answering (unplugged), not re-armed
+        self._answering: set[int] = set()  # of them, those that answered their last ping
+        self.lost_why = ""
+        self._pinged = -math.inf
 
     @property
     def position_ids(self) -> list[int]:
@@ -139,24 +144,67 @@ class Px100Arm(RobotBackend):
     # --- the control loop --------------------------------------------------------------------
 
     def read(self) -> JointReading:
-        data = self.bus.sync_read(xl430.STATE_ADDR, xl430.STATE_LENGTH, self.ids)
-        raw = np.array([[xl430.signed(int.from_bytes(d[0:2], "little"), 2),
-                         xl430.signed(int.from_bytes(d[2:6], "little"), 4),
-                         xl430.signed(int.from_bytes(d[6:10], "little"), 4)]
-                        for d in (data[i] for i in self.ids)], np.float64)
+        """Every joint that answers; a servo that stops answering is lost from then on (NaN,
+        the others read on) until rearm(), and each read pings the lost ones once."""
+        ids = [i for i in self.ids if i not in self.lost]
+        try:
+            data = self.bus.sync_read(xl430.STATE_ADDR, xl430.STATE_LENGTH, ids)
+        except DynamixelError as err:
+            if err.link_lost or not err.silent or len(err.silent) == len(ids):
+                raise
+            self.lost |= set(err.silent)
+            self._answering -= set(err.silent)
+            self.lost_why = str(err)  # names the joints, with the usual causes
+            ids = [i for i in self.ids if i not in self.lost]
+            data = self.bus.sync_read(xl430.STATE_ADDR, xl430.STATE_LENGTH, ids)
+        raw = np.full((len(self.ids), 3), np.nan)
+        for k, servo_id in enumerate(self.ids):
+            if servo_id in data:
+                d = data[servo_id]
+                raw[k] = [xl430.signed(int.from_bytes(d[0:2], "little"), 2),
+                          xl430.signed(int.from_bytes(d[2:6], "little"), 4),
+                          xl430.signed(int.from_bytes(d[6:10], "little"), 4)]
         self._position = xl430.ticks_to_rad(raw[:, 2])
         if self.bus.alerts != set(self.hardware_errors):
             self._check_hardware_errors()
+        now = time.monotonic()
+        if self.lost and now - self._pinged >= PING_LOST_S:  # not every read: keep the rate
+            self._answering = {i for i in self.lost if self.bus.answers(i)}
+            self._pinged = now
+        lost = tuple(self.ids.index(i) for i in sorted(self.lost))
+        back = tuple(self.ids.index(i) for i in sorted(self.lost & self._answering))
         return JointReading(position=self._position.copy(),
                             velocity=raw[:, 1] * xl430.VELOCITY_UNIT,
-                            effort=raw[:, 0] * xl430.LOAD_UNIT)
+                            effort=raw[:, 0] * xl430.LOAD_UNIT, lost=lost, back=back)
+
+    def rearm(self) -> list[int]:
+        back = [i for i in sorted(self.lost) if self.bus.answers(i)]
+        self._answering -= set(back)
+        for servo_id in back:  # after its power cycle: torque off, RAM at the defaults
+            self.configure(servo_id)
+            if self.torque_on:
+                self._hold_here(servo_id)
+                self.bus.write(servo_id, xl430.TORQUE_ENABLE, 1, 1)
+            self.lost.discard(servo_id)
+        return [self.ids.index(i) for i in back]
+
+    def _hold_here(self, servo_id: int) -> None:
+        """The servo's goal at its present position (Goal PWM 0 on a PWM gripper)."""
+        k = self.ids.index(servo_id)
+        if k == self.gripper and self.gripper_mode == "pwm":
+            self.bus.write(servo_id, xl430.GOAL_PWM, 2, 0)
+        else:
+            present = self.bus.read(servo_id, xl430.PRESENT_POSITION, 4)
+            self.bus.write(servo_id, xl430.GOAL_POSITION, 4, present)
 
     def write(self, targets: np.ndarray) -> None:
         targets = np.asarray(targets, np.float64)
-        ticks = xl430.rad_to_ticks(targets)
-        goals = {i: int(ticks[self.ids.index(i)]) for i in self.position_ids}
+        ticks = xl430.rad_to_ticks(np.nan_to_num(targets))
+        goals = {i: int(ticks[self.ids.index(i)]) for i in self.position_ids
+                 if i not in self.lost and np.isfinite(targets[self.ids.index(i)])}
         self.bus.sync_write(xl430.GOAL_POSITION, 4, goals)
-        if self.gripper is not None and self.gripper_mode == "pwm":
+        if self.gripper is not None and self.gripper_mode == "pwm" \
+                and self.ids[self.gripper] not in self.lost:
             pwm = gripper_pwm(targets[self.gripper] - self._position[self.gripper],
                               self.control_period_s, self.pwm_gain, self.pwm_limit,
                               self.pwm_settle_fraction, self.pwm_deadband)
@@ -171,7 +219,7 @@ class Px100Arm(RobotBackend):
             if self.gripper is not None and self.gripper_mode == "pwm":
                 self.bus.write(self.ids[self.gripper], xl430.GOAL_PWM, 2, 0)
         failed = []
-        for servo_id in self.ids:
+        for servo_id in (i for i in self.ids if i not in self.lost):  # a lost one: at rearm
             try:
                 self.bus.write(servo_id, xl430.TORQUE_ENABLE, 1, int(enabled))
             except DynamixelError as err:
@@ -201,12 +249,7 @@ class Px100Arm(RobotBackend):
                     raise
         self.configure(servo_id)
         if self.torque_on:
-            k = self.ids.index(servo_id)
-            if k == self.gripper and self.gripper_mode == "pwm":
-                self.bus.write(servo_id, xl430.GOAL_PWM, 2, 0)
-            else:
-                present = self.bus.read(servo_id, xl430.PRESENT_POSITION, 4)
-                self.bus.write(servo_id, xl430.GOAL_POSITION, 4, present)
+            self._hold_here(servo_id)
             self.bus.write(servo_id, xl430.TORQUE_ENABLE, 1, 1)
         self.bus.alerts.discard(servo_id)  # the reboot cleared it; the next status tells
         self._check_hardware_errors()
@@ -246,6 +289,8 @@ class Px100Arm(RobotBackend):
                 "gripper_mode": self.gripper_mode}
 
     def health(self) -> tuple[str, str]:
+        if self.lost:
+            return "error", f"lost: {self.lost_why}; the other joints hold"
         if self.hardware_errors:
             return "error", "; ".join(
                 f"{self.name(i)}: {', '.join(e)} (torque is off on it; call reboot_servo)"

@@ -26,6 +26,10 @@ class JointReading:
     velocity: np.ndarray
     effort: np.ndarray
     stamp: float = dataclasses.field(default_factory=time.monotonic)
+    #: joints (indices) the read could not reach, NaN in every array: a servo unplugged, or
+    #: the whole arm silent; `back`: those of them that answer again, not re-armed yet
+    lost: tuple[int, ...] = ()
+    back: tuple[int, ...] = ()
 
 
 class SerialFault(RuntimeError):
@@ -87,6 +91,12 @@ class RobotBackend(abc.ABC):
     def recover(self, servo_id: int) -> None:
         """Clear a servo's hardware error (a reboot) and hold it where it is."""
         raise NotImplementedError(f"this arm cannot recover servo {servo_id} by itself")
+
+    def rearm(self) -> list[int]:
+        """Bring back the lost joints that answer again (a reading's `back`): their settings
+        restored, the goal set to the present position first, then torque on where the arm had
+        torque (no jump). Returns the joints re-armed; those still silent stay lost."""
+        raise NotImplementedError("this arm cannot re-arm lost joints")
 
     def health(self) -> tuple[str, str]:
         """("ok" | "warn" | "error", message) about the arm itself, e.g. a servo's overload."""

@@ -41,6 +41,7 @@ from myoe_robot_interface.hardware.backend import (
     RobotBackend,
     SerialFault,
 )
+from myoe_robot_interface.hardware.lost_joints import LostJoints
 from myoe_robot_interface.hardware.motion import RecoveredActions
 from myoe_robot_interface.hardware.safety import ActionGate
 from myoe_robot_interface.settings import setting
@@ -83,6 +84,9 @@ class EpisodeSettings:
     reset_timeout_s: float = setting(20.0, "give up a reset motion after this", low=1e-6)
     shutdown_mode: str = setting("hold", "on shutdown: hold (torque stays on), sleep (go to "
                                  "the sleep pose, then torque off) or torque_off")
+    rearm_after_reads: int = setting(10, "re-arm lost joints (a servo unplugged) once they "
+                                     "answered this many reads in a row (0: only the rearm "
+                                     "service)", low=0)
 
     def __post_init__(self) -> None:
         for name, allowed in (("mode", MODES), ("shutdown_mode", SHUTDOWN_MODES)):
@@ -140,6 +144,7 @@ class EpisodeMachine:
         self.lock = threading.RLock()  # episode state: ticks vs e-stop vs reset
         self.stop_motion = threading.Event()
         self.recovered = RecoveredActions(gate.limiter, settings.teach_lookahead_steps)
+        self.lost_joints = LostJoints(self)
         self.last_reading: JointReading = backend.read()
         self.hold(self.last_reading.position)
         if self.teach:
@@ -155,11 +160,12 @@ class EpisodeMachine:
         if self.phase is Phase.FAULT:
             return
         with self.lock:
-            ok, reading = self.io(self.backend.read)
+            ok, read = self.io(self.backend.read)
             if not ok:
                 return
-            self.last_reading = reading
-            self.outputs.publish_joint_state(reading)
+            self.last_reading = reading = self.lost_joints.filled(read)
+            self.outputs.publish_joint_state(read)  # a lost joint as NaN (lost_joints)
+            self.lost_joints.update(read)
             if self.phase in (Phase.TORQUE_OFF, Phase.FAULT):
                 return
             faults = self.backend.servo_faults()
@@ -313,6 +319,8 @@ class EpisodeMachine:
                     "restart the driver")
         if self.phase is Phase.TORQUE_OFF:
             return "torque is off (e-stop): call torque_enable with data=true first"
+        if self.lost_joints.lost:
+            return f"lost {self.lost_joints.names(self.lost_joints.lost)}: re-arm them first"
         return ""
 
     # --- serial errors -----------------------------------------------------------------------

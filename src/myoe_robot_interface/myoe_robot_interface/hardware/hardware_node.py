@@ -7,7 +7,7 @@ Interfaces (relative names, so a namespace can hold several robots), as the sim 
   pub  camera/<name>/image_raw (rgb8)         pub  /diagnostics (diagnostic_msgs/DiagnosticArray)
   srv  estop (std_srvs/Trigger)               srv  torque_enable (std_srvs/SetBool)
   srv  go_to_sleep (std_srvs/Trigger)         pub  demo_action (myoe_msgs/Action, teach mode)
-  srv  stats (myoe_msgs/Stats)
+  srv  stats (myoe_msgs/Stats)                srv  rearm (std_srvs/Trigger: lost servos back)
 
 The node keeps ROS (parameters, publishers, services, timers, message conversion); what
 happens in an episode is `episode_phases.EpisodeMachine` (phases, the control tick, actions,

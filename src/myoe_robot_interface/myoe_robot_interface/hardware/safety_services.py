@@ -9,7 +9,7 @@ from std_srvs.srv import SetBool, Trigger
 
 
 class SafetyServices:
-    """estop, torque_enable, go_to_sleep; the backend's retries in the log."""
+    """estop, torque_enable, go_to_sleep, rearm; the backend's retries in the log."""
 
     def _make_safety_services(self, motion, urgent) -> None:
         """go_to_sleep in the motion callback group (with the ticks and reset); estop and
@@ -20,6 +20,13 @@ class SafetyServices:
                                               callback_group=urgent)
         self.srv_sleep = self.create_service(Trigger, "go_to_sleep", self.on_go_to_sleep,
                                              callback_group=motion)
+        self.srv_rearm = self.create_service(Trigger, "rearm", self.on_rearm,
+                                             callback_group=motion)
+
+    def on_rearm(self, request: Trigger.Request, response: Trigger.Response):
+        """Lost joints that answer again: re-armed now (lost_joints)."""
+        response.success, response.message = self.episode.lost_joints.rearm("rearm service")
+        return response
 
     def on_go_to_sleep(self, request: Trigger.Request, response: Trigger.Response):
         response.success, response.message = self.resets.go_to_sleep()
