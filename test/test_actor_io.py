@@ -27,7 +27,7 @@ def overrides(**values) -> list[Parameter]:
 @pytest.mark.timeout(240)
 @pytest.mark.parametrize("num_envs, groups", [(1, 1), (4, 1), (4, 2)])
 def test_an_actor_sends_each_envs_episodes_and_answers_each_step_once(
-        ros_mt, tmp_path, num_envs, groups):
+        ros_mt, tmp_path, capfd, num_envs, groups):
     from myoe_sim_bridge.sim_bridge_node import SimBridgeNode
 
     ros = ros_mt
@@ -96,3 +96,6 @@ def test_an_actor_sends_each_envs_episodes_and_answers_each_step_once(
     assert other == []
     assert actor.counts["env_steps"] >= EPISODES * EPISODE_STEPS
     assert actor.counts["bad_observations"] == 0
+    said = capfd.readouterr().err  # the actor's own log: one line per finished episode
+    for episode_id in episodes:
+        assert f"episode {episode_id} (train) | {EPISODE_STEPS} steps | return " in said
