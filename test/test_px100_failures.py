@@ -229,3 +229,15 @@ def test_with_rearm_after_reads_0_only_the_rearm_service_brings_a_servo_back(ros
     answer = ros.call(rearm, Trigger.Request())
     assert answer.success and answer.message.startswith("re-armed shoulder")
     assert node.emulator.servos[2].torque and not node.episode.lost_joints.lost
+
+
+def test_a_shutdown_with_a_servo_lost_holds_and_says_so(ros, capfd):
+    node = driver(ros, shutdown_mode="sleep", reset_timeout_s=3.0)
+    node.emulator.drop(3)
+    ros.spin_until(lambda: node.episode.lost_joints.lost, 10, "the elbow lost")
+    servos = [s for i, s in node.emulator.servos.items() if i != 3]
+    shut_down(ros, node)
+    err = capfd.readouterr().err
+    assert "shutdown with elbow lost: no sleep move and torque stays ON" in err
+    assert "not reached" not in err, "no sleep move tried with a joint it cannot see"
+    assert all(s.torque for s in servos)

@@ -119,6 +119,11 @@ class ResetSequence:
             return
         if m.phase is Phase.TORQUE_OFF or m.teach:
             return
+        if m.lost_joints.lost and mode != "hold":  # a lost joint cannot be moved or seen
+            m.log.error(f"shutdown with {m.lost_joints.names(m.lost_joints.lost)} lost: no "
+                        "sleep move and torque stays ON on the others, holding where they are "
+                        "(torque off would let the arm fall)")
+            return
         error = self.move_to(self.sleep_pose(), "the sleep pose") if mode == "sleep" else ""
         if error:
             m.log.error(f"shutdown: {error}; torque stays ON: the arm holds where it is "
