@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from myoe_agent.core.conf.config import load_config
-from myoe_lab import cell_time, evaluate, sweep, sweep_grid
+from myoe_lab import cell_time, evaluate, sweep, sweep_estimate, sweep_grid
 from myoe_lab.cell_lock import CellLock
 from myoe_lab.grid_yaml import load_grid_yaml
 
@@ -332,6 +332,65 @@ def test_the_estimate_of_an_in_process_cell_is_the_cell_time_model_of_its_finish
         2 * sum(phases.values()) - phases["pretrain_s"] + sweep.STOP_S)
     mbc = cell("reach-v3", "mbc")
     assert sweep.estimate(mbc, models, 50.0) == (
-        sweep.estimate_s(mbc, 50.0), "")
+        sweep_estimate.estimate_s(mbc, 50.0), "")
     text = sweep.describe(grid, tmp_path, sweep.plan(grid, tmp_path), 50.0)
     assert text.count("(cell-time model)") == 3  # myoe's three other cells
+
+
+def test_jobs_run_cells_side_by_side_each_in_a_ros_domain_of_its_own(tmp_path):
+    """Two cells at a time: every cell runs once, two at once, never two in one domain."""
+    import threading
+
+    grid = sweep_grid.grid_from_dict(GRID)  # 8 cells
+    lock, now, seen = threading.Lock(), {}, []
+    both = threading.Barrier(2, timeout=30)
+
+    class SideBySide(FakeEvaluate):
+        def __call__(self, protocol, on_line, domain=None):
+            with lock:
+                now[protocol.run_dir] = domain
+                seen.append((len(now), sorted(now.values())))
+            if len(seen) <= 2:
+                both.wait()  # the first two cells are under way together
+            code = super().__call__(protocol, on_line)
+            with lock:
+                del now[protocol.run_dir]
+            return code
+
+    fake = SideBySide()
+    counts = sweep.run_sweep(grid, tmp_path, runner=fake, jobs=2)
+    assert counts == {"done": 0, "ran": 8, "failed": 0, "busy": 0}
+    assert len({p.run_dir for p in fake.ran}) == 8
+    assert max(n for n, _ in seen) == 2
+    assert all(len(set(domains)) == len(domains) for _, domains in seen), "a domain each"
+    assert all(sweep.cell_state(p) == "done" for p in fake.ran)
+
+
+def test_sigterm_to_a_sweep_of_side_by_side_cells_reaches_each_and_starts_no_other(tmp_path):
+    import threading
+
+    grid = sweep_grid.grid_from_dict(GRID)  # 8 cells
+    started, lock = [], threading.Lock()
+
+    def on_line(line: str) -> None:
+        with lock:
+            started.append(line)
+            if started.count("round 1") == 2:  # both running: as `kill <sweep>` would
+                os.kill(os.getpid(), signal.SIGTERM)
+
+    def runner(protocol, _on_line, domain=None):  # evaluate's stop: run.json marked interrupted
+        stored = json.dumps({"protocol": dataclasses.asdict(protocol), "interrupted": True,
+                             "last_n_episodes": 0, "success_last_n": 0.0, "train_env_steps": 0,
+                             "wall_s": 1.0})
+        child = CHILD.replace('write_text("{}")', f"write_text({stored!r})")
+        return sweep.run_subprocess(protocol, on_line, domain=domain,
+                                    argv=[sys.executable, "-c", child, protocol.run_dir])
+
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run_sweep(grid, tmp_path, runner=runner, jobs=2)
+    assert started.count("round 1") == 2 and started.count("stopped") == 2
+    written = sorted(tmp_path.rglob("run.json"))
+    assert len(written) == 2, "each running cell wrote its results; no other cell started"
+    assert all(json.loads(w.read_text())["interrupted"] for w in written)
+    assert signal.getsignal(signal.SIGTERM) == before

@@ -9,8 +9,10 @@ does not end the sweep) into runs/sweeps/<name>/<task>/<agent>/seed<k>/, where <
 `+noise<std>` suffix for imperfect demonstrations. A cell whose run.json is complete (not
 interrupted, no failed node) is skipped, so calling the same sweep again resumes it; a cell
 that ended badly is run again from scratch. Sweeps may share a root (one per core, say with
-disjoint --agents): a cell another sweep is running is skipped (myoe_lab/cell_lock.py). One
-progress bar over the cells gives the ETA;
+disjoint --agents): a cell another sweep is running is skipped (myoe_lab/cell_lock.py). An
+in-process grid runs one cell per core side by side by default (`--jobs`, sweep_jobs.py), each
+with a ROS domain of its own; a graph grid one at a time. One progress bar over the cells, and
+the cell-time model's estimate when the sweep starts, give the ETA;
 `--dry-run` lists the cells and the time they are estimated to take. The sweep holds a
 ROS_DOMAIN_ID of its own, so its graphs never meet another one on this machine (it refuses to
 start if nodes are already running there, naming them), and gives its nodes one torch thread
@@ -55,6 +57,13 @@ from myoe_lab import cell_time
 from myoe_lab.cell_lock import CellLock
 from myoe_lab.grid_yaml import load_grid_yaml
 from myoe_lab.protocol import Protocol
+from myoe_lab.sweep_estimate import (
+    DEFAULT_STEPS_PER_S,
+    STARTUP_S,
+    STOP_S,
+    estimate,
+    measured_rates,
+)
 from myoe_lab.sweep_grid import (
     Cell,
     Grid,
@@ -64,12 +73,9 @@ from myoe_lab.sweep_grid import (
     resolve_config,
     task_from_label,
 )
+from myoe_lab.sweep_jobs import side_by_side
 from myoe_robot_interface.ros_domain import claim_domain_id
 
-STARTUP_S = 40.0   # demos and graph start, inside a cell's minutes budget (measured: 30-50 s)
-STOP_S = 10.0      # stopping the graph, writing results (after the budget)
-DEFAULT_STEPS_PER_S = 40.0  # training env steps/s through the graph, cpu preset (measured:
-                            # 45 on 2 shared cores, drawer-close-v3, 150-step episodes)
 LOCKS = ".locks"  # <root>/.locks/<cell>.lock: held by the sweep running the cell (cell_lock.py)
 
 
@@ -111,8 +117,11 @@ def evaluate_argv(protocol: Protocol) -> list[str]:
     return argv
 
 
+RUNNING: set[subprocess.Popen] = set()  # the cells' evaluate processes now (sweep_jobs)
+
+
 def run_subprocess(protocol: Protocol, on_line: Callable[[str], None],
-                   argv: list[str] | None = None) -> int:
+                   argv: list[str] | None = None, domain: int | None = None) -> int:
     """Run one cell's `evaluate` (or `argv`) in a child process; its output goes to
     <run_dir>/evaluate.log, line by line as it comes, and to `on_line`. Returns the exit code.
     SIGTERM to the sweep is passed on to the child, which stops and writes what it has
@@ -122,12 +131,15 @@ def run_subprocess(protocol: Protocol, on_line: Callable[[str], None],
     run_dir = Path(protocol.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    if domain is not None:  # a side-by-side cell's own (its graph must not hear the others)
+        env.update(ROS_DOMAIN_ID=str(domain), MYOE_DOMAIN_CLAIMED=str(domain))
     with open(run_dir / "evaluate.log", "a", buffering=1) as log:
         # evaluate (and through it its graph) dies with the sweep, however the sweep ends.
         # Started from the thread that waits for it (run_sweep's, the main thread).
         proc = subprocess.Popen(argv or evaluate_argv(protocol), stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, text=True, env=env,
                                 preexec_fn=die_with_parent())
+        RUNNING.add(proc)
         terminated = []
 
         def pass_on(signum, _frame) -> None:
@@ -145,48 +157,12 @@ def run_subprocess(protocol: Protocol, on_line: Callable[[str], None],
             proc.wait()
             raise
         finally:
+            RUNNING.discard(proc)
             if main:
                 signal.signal(signal.SIGTERM, previous)
     if terminated:
         raise KeyboardInterrupt
     return code
-
-
-def estimate_s(protocol: Protocol, steps_per_s: float) -> float:
-    """Expected wall time of one cell: start-up and training until the budget that ends it
-    first (the minutes budget counts from the start), then the stop."""
-    limits = []
-    if protocol.minutes > 0:
-        limits.append(protocol.minutes * 60)
-    if protocol.env_steps > 0:
-        limits.append(STARTUP_S + protocol.env_steps / max(steps_per_s, 1e-6))
-    return min(limits) + STOP_S
-
-
-def estimate(protocol: Protocol, models: dict, steps_per_s: float) -> tuple[float, str]:
-    """A cell's expected wall time: the cell-time model's from this sweep's finished in-process
-    cells of the same agent and config, else at `steps_per_s`; and which of the two it is."""
-    model = cell_time.predict_cell(protocol, models)
-    if model is not None:
-        return model + STOP_S, " (cell-time model)"
-    return estimate_s(protocol, steps_per_s), ""
-
-
-def measured_rates(root: Path) -> dict[str, float]:
-    """Training env steps per second per agent, over the complete runs under `root`."""
-    steps: dict[str, float] = {}
-    seconds: dict[str, float] = {}
-    for path in root.rglob("run.json"):
-        try:
-            summary = json.loads(path.read_text())
-            agent = summary["protocol"]["agent"]
-        except (OSError, json.JSONDecodeError, KeyError, TypeError):
-            continue
-        if summary.get("failed_node") or summary.get("interrupted"):
-            continue
-        steps[agent] = steps.get(agent, 0.0) + summary.get("train_env_steps", 0)
-        seconds[agent] = seconds.get(agent, 0.0) + max(summary.get("wall_s", 0) - STARTUP_S, 0)
-    return {a: steps[a] / seconds[a] for a in steps if steps[a] > 0 and seconds[a] > 0}
 
 
 def plan(grid: Grid, root: Path) -> list[tuple[Cell, Protocol, str]]:
@@ -240,9 +216,9 @@ def result_line(cell: Cell, protocol: Protocol, code: int) -> str:
 
 
 def run_sweep(grid: Grid, root: Path,
-              runner: Callable[[Protocol, Callable[[str], None]], int] = run_subprocess
-              ) -> dict[str, int]:
-    """Run every cell not done yet; returns counts of done, ran, failed cells."""
+              runner: Callable[..., int] = run_subprocess, jobs: int = 1) -> dict[str, int]:
+    """Run every cell not done yet, `jobs` at once (sweep_jobs: each with a ROS domain of its
+    own); returns counts of done, ran, failed cells."""
     from tqdm import tqdm
 
     root.mkdir(parents=True, exist_ok=True)
@@ -254,42 +230,51 @@ def run_sweep(grid: Grid, root: Path,
             for c, p, state in planned if state != "done"]
     if left:
         modelled = sum(bool(how) for _, how in left)
-        print(f"[sweep] {len(left)} cells to run, ~{format_duration(sum(s for s, _ in left))}"
-              f" ({modelled} by the cell-time model of this sweep's finished cells, the "
-              f"rest at train env steps/s)", flush=True)
+        print(f"[sweep] {len(left)} cells to run, {jobs} at once: "
+              f"~{format_duration(sum(s for s, _ in left) / min(jobs, len(left)))} ({modelled} "
+              "by the cell-time model of this sweep's finished cells, the rest at train env "
+              "steps/s)", flush=True)
     counts = {"done": done, "ran": 0, "failed": 0, "busy": 0}
     bar = tqdm(total=len(planned), initial=done, desc=f"sweep {grid.name}", unit="run",
                file=sys.stdout, dynamic_ncols=True)
-    for cell, protocol, planned_state in planned:
-        if planned_state == "done":  # counted above; a finished cell stays finished
-            continue
+    todo = [(cell, protocol) for cell, protocol, state in planned if state != "done"]
+    lock = threading.Lock()  # counts and the bar, from the side-by-side threads
+
+    def one(cell: Cell, protocol: Protocol, **run_options) -> None:
         with CellLock(root / LOCKS / f"{cell.label}-{cell.agent}-seed{cell.seed}.lock") as held:
             if not held:  # another sweep on this root is running it
-                bar.write(f"[sweep] {cell.label} {cell.agent} seed {cell.seed}: running in "
-                          "another sweep; skipped")
-                counts["busy"] += 1
-                bar.update(1)
-                continue
+                with lock:
+                    bar.write(f"[sweep] {cell.label} {cell.agent} seed {cell.seed}: running in "
+                              "another sweep; skipped")
+                    counts["busy"] += 1
+                    bar.update(1)
+                return
             state = cell_state(protocol)  # again: another sweep may have finished it since
             if state == "done":
-                continue
+                return
             if state != "missing":  # an interrupted or failed run starts again from scratch
                 bar.write(f"[sweep] {cell.label} {cell.agent} seed {cell.seed}: {state}; "
                           "running it again")
                 shutil.rmtree(protocol.run_dir)
             bar.set_postfix_str(f"{cell.label} {cell.agent} seed {cell.seed}")
 
-            def on_line(line: str, cell: Cell = cell) -> None:
+            def on_line(line: str) -> None:
                 if line.startswith("[eval] round"):
                     bar.set_postfix_str(f"{cell.label} {cell.agent} s{cell.seed} | " +
                                         line.split("|")[1].strip())
 
-            code = runner(protocol, on_line)
-            counts["ran"] += 1
-            if cell_state(protocol) != "done":
-                counts["failed"] += 1
-            bar.write(result_line(cell, protocol, code))
-            bar.update(1)
+            code = runner(protocol, on_line, **run_options)
+            with lock:
+                counts["ran"] += 1
+                counts["failed"] += cell_state(protocol) != "done"
+                bar.write(result_line(cell, protocol, code))
+                bar.update(1)
+
+    if jobs > 1 and len(todo) > 1:
+        side_by_side(todo, one, jobs, RUNNING)
+    else:
+        for cell, protocol in todo:
+            one(cell, protocol)
     bar.close()
     return counts
 
@@ -341,6 +326,10 @@ def main(argv: list[str] | None = None) -> int:
                         "OMP_NUM_THREADS): on a shared 2-core machine two torch threads per node "
                         "stall whenever other processes hold the cores (docs/bench.txt)")
     parser.add_argument("--root", default="runs/sweeps", help="sweeps live in <root>/<name>")
+    parser.add_argument("--jobs", type=int, default=0, help="cells at once, each with one "
+                        "torch thread and a ROS domain of its own (default: one per core for an "
+                        "in-process grid, which measured 1.55x the throughput of one cell at a "
+                        "time with 2 threads, docs/bench.txt; 1 for the graph's)")
     parser.add_argument("--dry-run", action="store_true", help="list the cells and the "
                         "estimated time; run nothing")
     parser.add_argument("--steps-per-s", type=float, help="training env steps/s for the "
@@ -366,7 +355,9 @@ def main(argv: list[str] | None = None) -> int:
         if found:
             raise launch.ForeignNodesError(found)
         start = time.monotonic()
-        counts = run_sweep(grid, root)
+        jobs = args.jobs or (len(os.sched_getaffinity(0))
+                             if grid.protocol.get("runner") == "in_process" else 1)
+        counts = run_sweep(grid, root, jobs=jobs)
     except (ValueError, launch.ForeignNodesError) as err:
         print(f"sweep: {err}", file=sys.stderr)
         return 2

@@ -22,6 +22,15 @@ def claim_domain_id(first: int = 1, last: int = 100) -> int:
     that already claimed one (or inherited a claim from its parent) keeps that one."""
     if os.environ.get("MYOE_DOMAIN_CLAIMED") == os.environ.get("ROS_DOMAIN_ID", "-"):
         return int(os.environ["ROS_DOMAIN_ID"])
+    domain = claim_another_domain_id(first, last)
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    os.environ["MYOE_DOMAIN_CLAIMED"] = str(domain)
+    return domain
+
+
+def claim_another_domain_id(first: int = 1, last: int = 100) -> int:
+    """Lock the first free id in first..last for this process's lifetime and return it, leaving
+    the environment as it is (for a child process to be given: a sweep's side-by-side cells)."""
     for domain in range(first, last + 1):
         path = os.path.join(tempfile.gettempdir(), f"myoe-ros-domain-{domain}.lock")
         handle = open(path, "w")
@@ -31,7 +40,5 @@ def claim_domain_id(first: int = 1, last: int = 100) -> int:
             handle.close()
             continue
         _held.append(handle)
-        os.environ["ROS_DOMAIN_ID"] = str(domain)
-        os.environ["MYOE_DOMAIN_CLAIMED"] = str(domain)
         return domain
     raise RuntimeError(f"no free ROS_DOMAIN_ID in {first}..{last}: that many MYOE runs at once?")
