@@ -375,8 +375,8 @@ def test_sigterm_to_a_sweep_of_side_by_side_cells_reaches_each_and_starts_no_oth
     def on_line(line: str) -> None:
         with lock:
             started.append(line)
-            if started.count("round 1") == 2:  # both running: as `kill <sweep>` would
-                os.kill(os.getpid(), signal.SIGTERM)
+            if line == "round 1" and started.count("round 1") == 2:  # both running: once,
+                os.kill(os.getpid(), signal.SIGTERM)  # as `kill <sweep>` would
 
     def runner(protocol, _on_line, domain=None):  # evaluate's stop: run.json marked interrupted
         stored = json.dumps({"protocol": dataclasses.asdict(protocol), "interrupted": True,
