@@ -161,14 +161,13 @@ class HardwareNode(SafetyServices, NodeOutputs, Node):
 
 @contextlib.contextmanager
 def _repeated_interrupts_said(log):
-    """SIGINT while the clean stop moves the arm is said, not obeyed (in the main thread; a
-    SIGTERM or SIGKILL still ends the process)."""
+    """SIGINT while the clean stop moves the arm is said, not obeyed (in the main thread)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     previous = signal.signal(signal.SIGINT, lambda *_: log.warn(
-        "the clean stop is under way (the arm moves to its shutdown pose, then torque off); "
-        "SIGTERM ends the driver at once"))
+        "the clean stop is under way (the arm moves to its shutdown pose, then torque off, "
+        "within reset_timeout_s); SIGKILL ends the driver at once, leaving the arm as it is"))
     try:
         yield
     finally:
