@@ -335,6 +335,11 @@ def test_the_estimate_of_an_in_process_cell_is_the_cell_time_model_of_its_finish
         sweep_estimate.estimate_s(mbc, 50.0), "")
     text = sweep.describe(grid, tmp_path, sweep.plan(grid, tmp_path), 50.0)
     assert text.count("(cell-time model)") == 3  # myoe's three other cells
+    on_another_robot = dataclasses.replace(other_task, robot="pointmass")
+    assert cell_time.predict_cell(on_another_robot, models) is None
+    with pytest.raises(SystemExit):
+        sweep.main(["--jobs", "-1", "--name", "t", "--tasks", "reach-v3", "--agents", "myoe",
+                    "--seeds", "0", "--env-steps", "600", "--root", str(tmp_path), "--dry-run"])
 
 
 def test_jobs_run_cells_side_by_side_each_in_a_ros_domain_of_its_own(tmp_path):

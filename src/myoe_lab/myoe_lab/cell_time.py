@@ -132,7 +132,9 @@ def predict_cell(p: Protocol, runs: dict[tuple, list[dict]]) -> float | None:
     the same agent and config when none of its own), None when there is none or `p` is not an
     in-process cell with an env-step budget."""
     key = model_key(p)
-    same = runs.get(key) or [r for k, rs in runs.items() for r in rs if k[2:] == key[2:]]
+    other_task = (key[0], *key[2:])  # the same robot, agent and config
+    same = runs.get(key) or [r for k, rs in runs.items() for r in rs
+                             if (k[0], *k[2:]) == other_task]
     if not same or p.runner != "in_process" or p.env_steps <= 0:
         return None
     size = CellSize.of_protocol(p, float(same[0]["configured_updates_per_env_step"]),

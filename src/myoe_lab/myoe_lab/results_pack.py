@@ -15,6 +15,7 @@ report and the curves read packed and unpacked cells alike.
 from __future__ import annotations
 
 import argparse
+import functools
 import gzip
 import io
 import sys
@@ -48,6 +49,13 @@ def pack(directory: Path) -> tuple[int, int]:
 def _read_pack(path: Path) -> dict[str, bytes]:
     if not path.exists():
         return {}
+    return dict(_members(path, path.stat().st_mtime_ns))
+
+
+@functools.lru_cache(maxsize=4)
+def _members(path: Path, mtime_ns: int) -> dict[str, bytes]:
+    """An archive's members, read once while the file is unchanged (a report reads every cell
+    of a grid from one pack)."""
     with tarfile.open(path, "r:gz") as tar:
         return {m.name: tar.extractfile(m).read() for m in tar.getmembers() if m.isfile()}
 

@@ -188,12 +188,12 @@ def describe(grid: Grid, root: Path, planned: list[tuple[Cell, Protocol, str]],
         note = ""
         if known_agents is not None and cell.agent not in known_agents:
             note = "  (agent not in core.conf.config.AGENTS yet: this run will fail)"
-        est, how = estimate(protocol, models, rates.get(cell.agent, default_rate))
-        est = 0.0 if state == "done" else est
+        est, how = (0.0, "") if state == "done" else estimate(
+            protocol, models, rates.get(cell.agent, default_rate))
         todo += est
-        modelled += bool(how) and state != "done"
+        modelled += bool(how)
         lines.append(f"  {cell.label:<32} {cell.agent:<11} seed {cell.seed}  {state:<12} "
-                     f"~{format_duration(est)}{'' if state == 'done' else how}{note}")
+                     f"~{format_duration(est)}{how}{note}")
     used = ", ".join(f"{a} {rates.get(a, default_rate):.0f}" for a in grid.agents)
     lines.append(f"to run: {sum(s != 'done' for *_, s in planned)} cells, estimated "
                  f"{format_duration(todo)}, {modelled} of them by the cell-time model, the "
@@ -336,6 +336,9 @@ def main(argv: list[str] | None = None) -> int:
                         "estimate (default: measured per agent on this sweep's finished runs, "
                         f"else {DEFAULT_STEPS_PER_S:g})")
     args = parser.parse_args(argv)
+    if args.jobs < 0:
+        parser.error(f"--jobs must be 0 (one per core for an in-process grid) or more, got "
+                     f"{args.jobs}")
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     try:
         grid = grid_from_args(args)

@@ -9,7 +9,6 @@ does (KeyboardInterrupt)."""
 from __future__ import annotations
 
 import concurrent.futures
-import os
 import queue
 import signal
 from collections.abc import Callable
@@ -22,8 +21,7 @@ def side_by_side(cells: list, run_one: Callable[..., None], jobs: int,
     """`run_one(cell, protocol, domain=d)` for each (cell, protocol), `jobs` at once;
     `running`: the cells' processes now (signals are passed on to them)."""
     domains: queue.Queue[int] = queue.Queue()
-    domains.put(int(os.environ["ROS_DOMAIN_ID"]) if "ROS_DOMAIN_ID" in os.environ
-                else claim_domain_id())
+    domains.put(claim_domain_id())  # the sweep's own (claimed already, or claimed now)
     for _ in range(jobs - 1):
         domains.put(claim_another_domain_id())
     stopping: list[int] = []
