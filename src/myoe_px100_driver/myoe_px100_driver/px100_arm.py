@@ -145,7 +145,8 @@ class Px100Arm(RobotBackend):
 
     def read(self) -> JointReading:
         """Every joint that answers; a servo that stops answering is lost from then on (NaN,
-        the others read on) until rearm(), and each read pings the lost ones once."""
+        the others read on) until rearm(); the lost ones are pinged at most every PING_LOST_S
+        (`back`: those that answered their last ping)."""
         ids = [i for i in self.ids if i not in self.lost]
         try:
             data = self.bus.sync_read(xl430.STATE_ADDR, xl430.STATE_LENGTH, ids)
