@@ -87,6 +87,13 @@ def first_n_success(rows: list[EpisodeRow], n: int, mode: str = "eval") -> tuple
     return _success_rate([r for r in rows if r.mode == mode][:n])
 
 
+def last_n_return(rows: list[EpisodeRow], n: int, mode: str = "eval") -> float:
+    """Mean return of the last `n` episodes of `mode` (the paper's cumulative reward of the
+    picking table); nan without any."""
+    chosen = [r.episode_return for r in rows if r.mode == mode][-n:]
+    return sum(chosen) / len(chosen) if chosen else float("nan")
+
+
 def _success_rate(chosen: list[EpisodeRow]) -> tuple[float, int]:
     if not chosen:
         return float("nan"), 0

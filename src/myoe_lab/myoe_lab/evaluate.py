@@ -31,8 +31,9 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from myoe_agent.tools import launch
+from myoe_lab import real_arm
 from myoe_lab.expert_demos import prepare_demos
-from myoe_lab.protocol import Protocol
+from myoe_lab.protocol import DRIVEN_ROBOTS, Protocol
 from myoe_lab.run_facts import RunningCells, config_precision, machine_facts
 from myoe_lab.run_record import Progress, format_ratio, interrupt_on_signals, write_results
 from myoe_robot_interface import qos
@@ -44,13 +45,18 @@ def graph_config(p: Protocol, run_dir: Path, demo_dir: Path) -> dict:
              "max_episode_steps": p.episode_steps}
     if p.cameras:
         robot["cameras"] = list(p.cameras)
+    node = {"package": "myoe_sim_bridge", "executable": "sim_bridge", "parameters": robot}
+    if p.robot in DRIVEN_ROBOTS:  # a driver on its emulated arm, as its bringup runs it
+        node = real_arm.robot_node(p.robot, p.task, p.seed, p.episode_steps)
+    actor = {**p.actor_eval_settings(), "seed": p.seed}
+    if p.episodes and not p.eval_interval:  # the arm stops after exactly the budget
+        actor["max_episodes"] = p.episodes
     return {
         "run_dir": str(run_dir), "num_actors": 1, "num_envs": p.num_envs,
         "agent": {"preset": p.preset, "agent": p.agent, "recipe": p.recipe, "device": p.device,
                   "agent_seed": p.seed, "config_overrides": p.config_overrides},
-        "robot": {"package": "myoe_sim_bridge", "executable": "sim_bridge",
-                  "parameters": robot},
-        "actor": {"parameters": {**p.actor_eval_settings(), "seed": p.seed}},
+        "robot": node,
+        "actor": {"parameters": actor},
         "replay_server": {"parameters": {"demo_paths": [str(demo_dir)], "seed": p.seed}},
         "learner": {"parameters": {"log_every_s": 30.0}},
     }
@@ -67,7 +73,7 @@ def run(p: Protocol) -> tuple[Path, dict]:
           f"run directory {run_dir}; ROS_DOMAIN_ID={domain}", flush=True)
     demo_dir = prepare_demos(p.robot, p.task, run_dir / "demos", count=p.demos, seed=p.seed,
                              max_episode_steps=p.episode_steps, noise_std=p.demo_noise,
-                             cameras=p.cameras)
+                             cameras=p.cameras, shaking=p.demo_shaking)
     graph = launch.Graph(graph_config(p, run_dir, demo_dir), log_dir=run_dir / "logs")
     progress = Progress(p)
     cells = RunningCells().__enter__()  # left once the graph has stopped
@@ -188,7 +194,8 @@ def main(argv: list[str] | None = None) -> int:
     else:
         _, summary = run(protocol)
     print(f"[eval] {protocol.task} {protocol.agent} seed {protocol.seed}: success over the last "
-          f"{summary['last_n_episodes']} eval episodes {summary['success_last_n']:.2f}; "
+          f"{summary['last_n_episodes']} {summary['headline_mode']} episodes "
+          f"{summary['success_last_n']:.2f}; "
           f"{format_ratio(summary)}", flush=True)
     return 1 if summary["failed_node"] else 0
 

@@ -74,7 +74,7 @@ def run(p) -> tuple[Path, dict]:
           f"one process; run directory {run_dir}", flush=True)
     demo_dir = prepare_demos(p.robot, p.task, run_dir / "demos", count=p.demos, seed=p.seed,
                              max_episode_steps=p.episode_steps, noise_std=p.demo_noise,
-                             cameras=p.cameras)
+                             cameras=p.cameras, shaking=p.demo_shaking)
     options = {"seed": p.seed, "max_episode_steps": p.episode_steps}
     if p.cameras:
         options["cameras"] = list(p.cameras)

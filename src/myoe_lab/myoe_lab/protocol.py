@@ -13,6 +13,8 @@ from myoe_robot_interface.settings import setting
 RUNNERS = ("graph", "in_process")  # in_process: myoe_lab.in_process_run
 EVAL_SCHEDULES = ("every", "ends")  # core.loops.eval_schedule
 SPARSE_FACTOR = 5  # ends: eval_interval x this between the dense rounds
+DRIVEN_ROBOTS = ("sevenbot", "px100")  # robots behind a driver node (myoe_lab.real_arm)
+SHAKING_ROBOTS = (*DRIVEN_ROBOTS, "px100_twin")  # whose scripted experts shake (demo_shaking)
 
 
 @dataclasses.dataclass
@@ -20,7 +22,10 @@ class Protocol:
     """One cell's protocol; each field is also an option of `evaluate` and the main job
     (`--env-steps` for env_steps), its doc the option's help."""
 
-    robot: str = setting("metaworld", "simulator: metaworld, robosuite, kitchen or pointmass")
+    robot: str = setting("metaworld", "simulator: metaworld, robosuite, kitchen, pointmass or "
+                         "px100_twin (the sim bridge); or a driver on an emulated arm, graph "
+                         "runner only: sevenbot (task reach) or px100 (the PX100 driver on the "
+                         "physics twin's bus, task px100-block-picking; myoe_lab.real_arm)")
     task: str = setting("button-press-v3", "the simulator's task, e.g. Meta-World "
                         "handle-pull-v3 or button-press-v3")
     agent: str = setting("myoe", "algorithm: " + ", ".join(AGENTS))
@@ -36,10 +41,14 @@ class Protocol:
                              "(0: no step budget)")
     minutes: float = setting(0.0, "budget: wall-clock minutes of learning, demo preparation "
                              "not counted (0: no time budget; the first budget spent stops it)")
+    episodes: int = setting(0, "budget: training episodes before the job stops (0: no episode "
+                            "budget; the paper's real-arm cells: 125)")
     episode_steps: int = setting(150, "actions per episode, training and evaluation")
     cameras: tuple[str, ...] = setting((), "camera names to observe, e.g. corner (none: state "
                                        "observations only, no rendering)", items=str)
-    eval_interval: int = setting(5, "training episodes between evaluation rounds")
+    eval_interval: int = setting(5, "training episodes between evaluation rounds (0: none, "
+                                 "and the headline reads the training episodes, as the paper's "
+                                 "real-arm table does)")
     eval_episodes: int = setting(5, "deterministic (non-learning) episodes per evaluation "
                                  "round")
     eval_schedule: str = setting("every", "every: a round after every eval_interval training "
@@ -55,6 +64,9 @@ class Protocol:
     demo_noise: float = setting(0.0, "std of Gaussian noise on the scripted expert's actions "
                                 "(actions lie in [-1, 1]; > 0: imperfect demos, recorded "
                                 "afresh)")
+    demo_shaking: float = setting(0.0, "sevenbot, px100 and px100_twin: amplitude (rad) of "
+                                  "the arm's shaking in the scripted expert's demos, the paper's "
+                                  "\"cascading errors\" (0: none)")
     run_dir: str = setting("", "directory for results.csv, run.json, the logs and the nodes' "
                            "state (empty: runs/TASK-AGENT-seedSEED-DATE-TIME)")
     config_overrides: str = setting("{}", "JSON object of agent config overrides, given to "
@@ -73,20 +85,27 @@ class Protocol:
                              "actor does)")
 
     def __post_init__(self) -> None:
-        if self.env_steps <= 0 and self.minutes <= 0:
-            raise ValueError("give a budget: env_steps > 0 and/or minutes > 0")
-        if self.eval_interval < 1 or self.eval_episodes < 1:
-            raise ValueError("eval_interval and eval_episodes must be at least 1")
+        if self.env_steps <= 0 and self.minutes <= 0 and self.episodes <= 0:
+            raise ValueError("give a budget: env_steps > 0, episodes > 0 and/or minutes > 0")
+        if self.eval_interval < 0 or self.eval_episodes < 1 or self.episodes < 0:
+            raise ValueError("eval_interval and episodes must not be negative, eval_episodes "
+                             "must be at least 1")
+        if self.eval_interval == 0 and self.eval_schedule != "every":
+            raise ValueError("eval_schedule ends needs evaluation rounds (eval_interval > 0)")
         if self.eval_schedule not in EVAL_SCHEDULES:
             raise ValueError(f"eval_schedule must be one of {', '.join(EVAL_SCHEDULES)}, got "
                              f"{self.eval_schedule!r}")
-        if self.eval_schedule == "ends" and self.env_steps <= 0:
-            raise ValueError("eval_schedule ends needs an env-step budget (env_steps > 0): "
-                             "the run's last rounds are placed from it")
+        if self.eval_schedule == "ends" and self.env_steps <= 0 and self.episodes <= 0:
+            raise ValueError("eval_schedule ends needs an env-step or episode budget: the "
+                             "run's last rounds are placed from it")
         if self.num_envs < 1:
             raise ValueError("num_envs must be at least 1")
         if self.runner not in RUNNERS:
             raise ValueError(f"runner must be one of {', '.join(RUNNERS)}, got {self.runner!r}")
+        if self.runner == "in_process" and self.robot in DRIVEN_ROBOTS:
+            raise ValueError(f"robot {self.robot} is a driver node: the graph runner only")
+        if self.demo_shaking < 0 or (self.demo_shaking and self.robot not in SHAKING_ROBOTS):
+            raise ValueError(f"demo_shaking (>= 0) is for {', '.join(SHAKING_ROBOTS)}")
         if self.runner == "in_process" and self.num_envs != 1:
             raise ValueError("the in_process runner steps one environment (num_envs 1)")
         if self.eval_envs < 0 or (self.eval_envs and self.runner != "in_process"):
@@ -97,8 +116,16 @@ class Protocol:
 
     @property
     def train_episodes(self) -> int:
-        """Training episodes of the env-step budget (whole episodes; 0 without one)."""
+        """Training episodes of the budget (the episode budget, else the env-step budget's
+        whole episodes; 0 without either)."""
+        if self.episodes > 0:
+            return self.episodes
         return math.ceil(self.env_steps / self.episode_steps) if self.env_steps > 0 else 0
+
+    @property
+    def headline_mode(self) -> str:
+        """The episodes the headline reads: eval ones, or the training ones without rounds."""
+        return "eval" if self.eval_interval > 0 else "train"
 
     def schedule(self) -> EvalSchedule:
         """The actor's evaluation schedule for this protocol."""

@@ -39,6 +39,7 @@ class Progress:
         self.rows: list[episode_log.EpisodeRow] = []
         self.start = time.monotonic()
         self.train_steps = 0
+        self.train_episodes = 0
         self.eval_steps = 0
         self._evals_in_round = 0
         self.on_round: Callable[[], object] | None = None  # after each eval round's line
@@ -50,11 +51,14 @@ class Progress:
     def on_result(self, msg: EpisodeResult) -> None:
         if msg.mode == "train":
             self.train_steps += msg.length
+            self.train_episodes += 1
         else:
             self.eval_steps += msg.length
         self.rows.append(episode_log.EpisodeRow.from_msg(msg, self.elapsed, self.train_steps,
                                                          self.eval_steps))
         if msg.mode == "train":
+            if self.p.eval_interval == 0:
+                self.print_train(msg)
             return
         self._evals_in_round += 1
         if self._evals_in_round == self.p.eval_episodes:
@@ -71,17 +75,28 @@ class Progress:
               f"{self.train_steps} | policy v{msg.policy_version} | "
               f"{format_duration(self.elapsed)} elapsed{self.eta()}", flush=True)
 
+    def print_train(self, msg: EpisodeResult) -> None:
+        """Without evaluation rounds: a line per training episode (a real arm's are few)."""
+        last, count = episode_log.last_n_success(self.rows, self.p.last_n, "train")
+        print(f"[train] episode {self.train_episodes:>4} | success {bool(msg.success)!s:<5} | "
+              f"return {msg.episode_return:7.2f} | last {count}: {last:.2f} | train steps "
+              f"{self.train_steps} | policy v{msg.policy_version} | "
+              f"{format_duration(self.elapsed)} elapsed{self.eta()}", flush=True)
+
     def eta(self) -> str:
         left = []
         if self.p.minutes:
             left.append(self.p.minutes * 60 - self.elapsed)
         if self.p.env_steps and self.train_steps:
             left.append(self.elapsed * (self.p.env_steps / self.train_steps - 1))
+        if self.p.episodes and self.train_episodes:
+            left.append(self.elapsed * (self.p.episodes / self.train_episodes - 1))
         return f", ETA {format_duration(min(left))}" if left else ""
 
     def budget_spent(self) -> bool:
         return bool((self.p.minutes and self.elapsed >= self.p.minutes * 60) or
-                    (self.p.env_steps and self.train_steps >= self.p.env_steps))
+                    (self.p.env_steps and self.train_steps >= self.p.env_steps) or
+                    (self.p.episodes and self.train_episodes >= self.p.episodes))
 
 
 def ratio_summary(replay: dict[str, float], actor: dict[str, float],
@@ -137,11 +152,13 @@ def write_results(p: Protocol, run_dir: Path, progress: Progress, dead, codes,
                   extra: dict | None = None) -> dict:
     """results.csv and run.json; `extra` adds to (or replaces) run.json's figures."""
     episode_log.write_csv(progress.rows, run_dir / "results.csv")
-    last, count = episode_log.last_n_success(progress.rows, p.last_n)
-    first, first_count = episode_log.first_n_success(progress.rows, p.last_n)
+    mode = p.headline_mode  # eval episodes, or the training ones where there are no rounds
+    last, count = episode_log.last_n_success(progress.rows, p.last_n, mode)
+    first, first_count = episode_log.first_n_success(progress.rows, p.last_n, mode)
     summary = {
         "protocol": dataclasses.asdict(p), "versions": versions(), "git": git_commit(),
-        "success_last_n": last, "last_n_episodes": count,
+        "headline_mode": mode, "success_last_n": last, "last_n_episodes": count,
+        "return_last_n": episode_log.last_n_return(progress.rows, p.last_n, mode),
         # the start (the first N eval episodes, right after pretraining): last minus first is
         # what the run learned online
         "success_first_n": first, "first_n_episodes": first_count,

@@ -1,0 +1,21 @@
+# Issue 31, the paper's real-arm table: PX100 block picking through the unchanged px100_driver on the physics twin's bus,
+# 125 training episodes from 5 demos of 10 steps recorded with 0.15 rad of shaking, success
+# (and return) over the last 20 training episodes, 4 seeds, at the arm's real rate (1 Hz, real
+# time: ~30 min a cell; the cells wait on the arm, so several run at once).
+#   ./myoe run myoe_lab sweep --config sweep_real_arm_px100.yaml --root docs/results/real-arm --jobs 8
+#   ./myoe run myoe_lab real_arm_table docs/results/real-arm
+name: px100
+agents: [myoe, dreamer_bc, ppo_bc, laifo]
+seeds: [0, 1, 2, 3]
+protocol:
+  robot: px100
+  preset: cpu
+  episodes: 125
+  eval_interval: 0        # no evaluation rounds: the headline reads the training episodes
+  last_n: 20
+  episode_steps: 10
+  demos: 5
+  demo_shaking: 0.15
+  runner: graph
+tasks:
+  - px100-block-picking
