@@ -27,6 +27,7 @@ setup(
             'report = myoe_lab.report:main',
             'regret_probe = myoe_lab.regret_probe:main',
             'regret_table = myoe_lab.regret_table:main',
+            'real_arm_table = myoe_lab.real_arm_table:main',
             'pack_results = myoe_lab.results_pack:main',
             'cell_time = myoe_lab.cell_time:main',
             'bc_floor = myoe_lab.bc_floor:main',

@@ -11,6 +11,8 @@ protocol:
   robot: px100
   preset: cpu
   episodes: 125
+  env_steps: 0            # the episode budget alone (a sweep grid defaults to 15,000 steps)
+  minutes: 0              # and 5 minutes
   eval_interval: 0        # no evaluation rounds: the headline reads the training episodes
   last_n: 20
   episode_steps: 10

@@ -29,8 +29,10 @@ TWIN = "px100_twin"  # the sim bridge's name of the PX100 physics twin
 # `./myoe main --task NAME`: the protocol robot and task of each real-arm task name
 TASKS = {"sevenbot-reach": (SEVENBOT, "reach"), "px100-block-picking": (PX100,
                                                                         "px100-block-picking")}
+TASKS_ROBOTS = (SEVENBOT, PX100)
 CONTROL_RATE_HZ = 1.0  # the paper's: 10-step episodes, one action a second
 EPISODE_STEPS = 10
+EPISODE_WALL_S = 13.5  # an episode and its reset at 1 Hz (measured on the PX100 twin: 12-14 s)
 WATCHDOG_S = 1.5  # the bringup files': hold the arm when no action came for 1.5 periods
 # the 7Bot reach task of config/sevenbot_reach.yaml: one target joint configuration (rad)
 SEVENBOT_TARGET = [0.4, 0.5, 0.3, 0.0, -0.3, 0.0]

@@ -97,6 +97,10 @@ def cell_state(protocol: Protocol) -> str:
         return "incomplete: interrupted"
     if summary.get("failed_node"):
         return f"incomplete: node {summary['failed_node']} died"
+    if protocol.episodes and summary.get("train_episodes", 0) < protocol.episodes \
+            and not protocol.minutes:  # ended before its episode budget, for whatever reason
+        return (f"incomplete: {summary.get('train_episodes', 0)} of {protocol.episodes} "
+                "training episodes")
     stored = summary.get("protocol", {})
     wanted = json.loads(json.dumps(dataclasses.asdict(protocol)))
     default = json.loads(json.dumps(dataclasses.asdict(Protocol(env_steps=1))))

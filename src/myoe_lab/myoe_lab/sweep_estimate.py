@@ -7,8 +7,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from myoe_lab import cell_time
-from myoe_lab.protocol import Protocol
+from myoe_lab import cell_time, real_arm
+from myoe_lab.protocol import DRIVEN_ROBOTS, Protocol
 
 STARTUP_S = 40.0   # demos and graph start, inside a cell's minutes budget (measured: 30-50 s)
 STOP_S = 10.0      # stopping the graph, writing results (after the budget)
@@ -24,6 +24,10 @@ def estimate_s(protocol: Protocol, steps_per_s: float) -> float:
         limits.append(protocol.minutes * 60)
     if protocol.env_steps > 0:
         limits.append(STARTUP_S + protocol.env_steps / max(steps_per_s, 1e-6))
+    if protocol.episodes > 0:  # a driven arm's at its control rate, resets included
+        per_episode = (real_arm.EPISODE_WALL_S if protocol.robot in DRIVEN_ROBOTS
+                       else protocol.episode_steps / max(steps_per_s, 1e-6))
+        limits.append(STARTUP_S + protocol.episodes * per_episode)
     return min(limits) + STOP_S
 
 
