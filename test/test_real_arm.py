@@ -177,3 +177,59 @@ def test_a_px100_cell_runs_through_the_driver_on_the_twins_bus(tmp_path):
     assert summary["train_env_steps"] <= 30
     logs = "".join(f.read_text() for f in (tmp_path / "cell" / "logs").glob("*.log"))
     assert "px100_driver" in logs and "block at" in logs  # the driver, on the twin's bus
+
+
+def test_agreement_is_fishers_exact_test_on_the_two_success_counts():
+    from myoe_lab import policy_agreement
+
+    fail = (False, -10.0, 10)
+    same = policy_agreement.compare({"sim_bridge": [(True, -3.0, 4)] * 6 + [fail] * 4,
+                                     "driver": [(True, -4.0, 5)] * 5 + [fail] * 5})
+    assert same["agree"] and same["success"] == {"sim_bridge": 0.6, "driver": 0.5}
+    assert same["return"]["sim_bridge"] == pytest.approx((6 * -3.0 + 4 * -10.0) / 10)
+    apart = policy_agreement.compare({"sim_bridge": [(True, -3.0, 4)] * 10,
+                                      "driver": [(False, -10.0, 10)] * 10})
+    assert not apart["agree"] and apart["fisher_p"] < 0.001
+
+
+class StillActing:
+    """Acts with the middle of the action range (an ActorLoop's acting, no model)."""
+
+    config_hash = "still"
+
+    def __init__(self, spec):
+        self.action = ((np.asarray(spec.action_low) + np.asarray(spec.action_high)) / 2
+                       ).astype(np.float32)
+
+    def initial_state(self, batch):
+        return {}
+
+    def act_drawn(self, batch, state, mode):
+        n = len(batch["is_first"])
+        return np.tile(self.action, (n, 1)), np.tile(self.action, (n, 1)), {}
+
+
+def test_a_robot_node_over_ros_plays_the_actors_episodes(tmp_path):
+    from myoe_agent.core.loops.actor_settings import ActorSettings
+    from myoe_agent.core.loops.local_runner import LocalRunner
+    from myoe_agent.tools.record_demos import ros_process, stop
+    from myoe_lab.robot_over_ros import RobotOverRos
+
+    namespace = "/over_ros_test"
+    proc = ros_process("myoe_sim_bridge", "sim_bridge", namespace,
+                       ["robot:=pointmass", "task:=reach", "seed:=0", "max_episode_steps:=7"])
+    try:
+        env = RobotOverRos(namespace, timeout_s=60.0)
+        try:
+            assert env.spec.robot == "pointmass" and env.spec.max_episode_steps == 7
+            runner = LocalRunner(env, StillActing(env.spec),
+                                 ActorSettings(mode="eval", wait_for_weights=False), seed=0)
+            ends = [runner.episode() for _ in range(2)]
+        finally:
+            env.close()
+    finally:
+        stop(proc, "sim_bridge")
+    for finished in ends:  # whole episodes of the bridge's length, every row through ROS
+        assert finished.end.mode == "eval" and finished.end.length == 7
+        assert len(finished.columns["reward"]) == 8 and finished.columns["is_first"][0]
+    assert proc.returncode is not None
