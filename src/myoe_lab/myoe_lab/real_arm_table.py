@@ -52,7 +52,7 @@ def cell(run_json: Path) -> dict | None:
     p = s["protocol"]
     if s.get("interrupted") or s.get("failed_node") or s["train_episodes"] < p["episodes"]:
         return None
-    return {"task": p["task"], "agent": p["agent"], "seed": p["seed"],
+    return {"_dir": run_json.parent, "task": p["task"], "agent": p["agent"], "seed": p["seed"],
             "episodes": s["train_episodes"], "demos": p["demos"],
             "demo_steps": p["episode_steps"], "shaking": p["demo_shaking"],
             "success_last20": s["success_last_n"], "return_last20": s["return_last_n"],
@@ -113,13 +113,12 @@ def moving_success(rows: list[episode_log.EpisodeRow]) -> np.ndarray:
     return (sums - before) / counts
 
 
-def curves(root: Path, rows: list[dict]) -> dict[str, dict[str, list[np.ndarray]]]:
+def curves(rows: list[dict]) -> dict[str, dict[str, list[np.ndarray]]]:
     """task -> agent -> the moving success of each finished cell's training episodes."""
     out: dict[str, dict[str, list[np.ndarray]]] = {}
-    for r in rows:
-        path = next(root.glob(f"*/{r['task']}/{r['agent']}/seed{r['seed']}/results.csv"))
+    for r in rows:  # results.csv, or its grid's pack (pack_results)
         out.setdefault(r["task"], {}).setdefault(r["agent"], []).append(
-            moving_success(episode_log.read_csv(path)))
+            moving_success(episode_log.read_csv(r["_dir"] / "results.csv")))
     return out
 
 
@@ -157,11 +156,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"real_arm_table: no finished cell under {args.root}", file=sys.stderr)
         return 1
     with open(args.root / "summary.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
         writer.writeheader()
         writer.writerows(rows)
     (args.root / "table.md").write_text(markdown(rows, left))
-    png = plot(curves(args.root, rows), args.root / "learning_curves.png")
+    png = plot(curves(rows), args.root / "learning_curves.png")
     print(f"[real_arm_table] {len(rows)} cells ({len(left)} left out) -> "
           f"{args.root / 'summary.csv'}, table.md, {png}", flush=True)
     return 0
