@@ -28,6 +28,7 @@ setup(
             'regret_probe = myoe_lab.regret_probe:main',
             'regret_table = myoe_lab.regret_table:main',
             'real_arm_table = myoe_lab.real_arm_table:main',
+            'policy_agreement = myoe_lab.policy_agreement:main',
             'pack_results = myoe_lab.results_pack:main',
             'cell_time = myoe_lab.cell_time:main',
             'bc_floor = myoe_lab.bc_floor:main',
