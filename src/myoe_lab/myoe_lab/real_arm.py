@@ -33,11 +33,11 @@ TASKS_ROBOTS = (SEVENBOT, PX100)
 CONTROL_RATE_HZ = 1.0  # the paper's: 10-step episodes, one action a second
 EPISODE_STEPS = 10
 EPISODE_WALL_S = 13.5  # an episode and its reset at 1 Hz (measured on the PX100 twin: 12-14 s)
-WATCHDOG_S = 1.5
+WATCHDOG_S = 1.5  # the bringup files': hold the arm when no action came for 1.5 periods
 # The emulated bus answers from a thread of the driver's process: on a loaded machine (cells
 # side by side) a reply may wait on the scheduler, and the 16 ms adapter's 34 ms window (at least
 # 50 ms emulated) lost servos mid-run. 100 ms: a 202 ms window, still a fifth of a period.
-EMULATED_BUS_LATENCY_MS = 100.0  # the bringup files': hold the arm when no action came for 1.5 periods
+EMULATED_BUS_LATENCY_MS = 100.0
 # the 7Bot reach task of config/sevenbot_reach.yaml: one target joint configuration (rad)
 SEVENBOT_TARGET = [0.4, 0.5, 0.3, 0.0, -0.3, 0.0]
 SEVENBOT_TOLERANCE_RAD = 0.0873  # every arm joint within 5 degrees
