@@ -64,6 +64,8 @@ def test_the_protocol_takes_an_episode_budget_and_refuses_what_a_driver_cannot_d
         Protocol(robot="px100", task="px100-block-picking", eval_interval=0)
     with pytest.raises(ValueError, match="graph runner only"):
         Protocol(robot="sevenbot", task="reach", episodes=5, runner="in_process")
+    with pytest.raises(ValueError, match="no cameras"):
+        Protocol(robot="px100", task="px100-block-picking", episodes=5, cameras=("front",))
     with pytest.raises(ValueError, match="demo_shaking"):
         Protocol(env_steps=100, demo_shaking=0.1)  # Meta-World's experts do not shake
     with pytest.raises(ValueError, match="evaluation rounds"):

@@ -102,8 +102,10 @@ class Protocol:
             raise ValueError("num_envs must be at least 1")
         if self.runner not in RUNNERS:
             raise ValueError(f"runner must be one of {', '.join(RUNNERS)}, got {self.runner!r}")
-        if self.runner == "in_process" and self.robot in DRIVEN_ROBOTS:
-            raise ValueError(f"robot {self.robot} is a driver node: the graph runner only")
+        if self.robot in DRIVEN_ROBOTS and (self.runner != "graph" or self.num_envs != 1
+                                             or self.cameras):
+            raise ValueError(f"robot {self.robot} is one emulated arm behind its driver node: "
+                             "the graph runner only, num_envs 1, no cameras")
         if self.demo_shaking < 0 or (self.demo_shaking and self.robot not in SHAKING_ROBOTS):
             raise ValueError(f"demo_shaking (>= 0) is for {', '.join(SHAKING_ROBOTS)}")
         if self.runner == "in_process" and self.num_envs != 1:
