@@ -44,9 +44,13 @@ def test_a_run_too_short_for_a_sparse_middle_evaluates_as_before():
     assert rounds_at(p.schedule(), 134) == list(range(5, 131, 5))
 
 
-def test_ends_needs_an_env_step_budget_and_a_known_name():
-    with pytest.raises(ValueError, match="env-step budget"):
+def test_ends_needs_an_env_step_or_episode_budget_and_a_known_name():
+    with pytest.raises(ValueError, match="env-step or episode budget"):
         Protocol(minutes=5, eval_schedule="ends")
+    # an episode budget places the last rounds too: 400 episodes, the first and last 100
+    # evaluation episodes (20 rounds of 5, a round every 5 training episodes) dense
+    p = Protocol(episodes=400, eval_schedule="ends", eval_interval=5, eval_episodes=5)
+    assert (p.schedule().dense_first, p.schedule().dense_from) == (100, 300)
     with pytest.raises(ValueError, match="eval_schedule must be one of"):
         Protocol(env_steps=1000, eval_schedule="sometimes")
     with pytest.raises(ValueError, match="must not be negative"):
