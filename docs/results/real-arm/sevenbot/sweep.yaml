@@ -1,0 +1,25 @@
+name: sevenbot
+agents:
+- myoe
+- dreamer_bc
+- ppo_bc
+- mbc_rnn
+seeds:
+- 0
+- 1
+- 2
+- 3
+protocol:
+  env_steps: 0
+  minutes: 0
+  last_n: 20
+  robot: sevenbot
+  preset: cpu
+  episodes: 125
+  eval_interval: 0
+  episode_steps: 10
+  demos: 5
+  demo_shaking: 0.15
+  runner: graph
+tasks:
+- reach
