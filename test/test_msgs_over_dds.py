@@ -70,3 +70,18 @@ def test_custom_services_answer(ros):
     assert answer.ready
     arrays = tensor_conversions.tensors_to_arrays(answer.batch.tensors)
     np.testing.assert_array_equal(arrays["reward"], np.arange(12, dtype=np.float32).reshape(3, 4))
+
+
+def test_an_observation_message_reads_back_as_the_dict_it_was_made_from():
+    image = np.arange(4 * 5 * 3, dtype=np.uint8).reshape(4, 5, 3)
+    made = {"state": np.array([0.5, -1.0], np.float32), "images": {"front": image},
+            "goal": np.array([2.0], np.float32), "reward": -1.0, "success": False,
+            "is_first": True, "is_last": False, "is_terminal": False}
+    msg = conversions.make_observation(made, episode_id=3, step=0,
+                                       stamp=Observation().header.stamp)
+    back = conversions.observation_to_obs(msg)
+    assert set(back) == set(made) and list(back["images"]) == ["front"]
+    np.testing.assert_array_equal(back["images"]["front"], image)
+    np.testing.assert_array_equal(back["state"], made["state"])
+    np.testing.assert_array_equal(back["goal"], made["goal"])
+    assert back["reward"] == -1.0 and back["is_first"] and not back["is_last"]

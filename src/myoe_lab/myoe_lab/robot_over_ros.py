@@ -23,17 +23,6 @@ from myoe_robot_interface import conversions, qos
 from myoe_robot_interface.env_api import Obs
 from myoe_robot_interface.spec import RobotSpec
 
-IMAGE_PREFIX = "image/"
-
-
-def to_obs(msg: Observation) -> Obs:
-    """An Observation as the env API's observation dict."""
-    row = conversions.observation_to_arrays(msg)
-    images = {k[len(IMAGE_PREFIX):]: v for k, v in row.items() if k.startswith(IMAGE_PREFIX)}
-    obs = {k: v for k, v in row.items() if not k.startswith(IMAGE_PREFIX)}
-    obs["images"] = images
-    return obs
-
 
 class RobotOverRos:
     """The robot in `namespace` (e.g. /a0) as an env; `timeout_s` bounds every wait (a robot
@@ -51,39 +40,39 @@ class RobotOverRos:
         self.pub_action = self.node.create_publisher(Action, "action", qos.STEPS)
         self.node.create_subscription(Observation, "observation", self.observations.put,
                                       qos.STEPS)
+        self.cli_spec = self.node.create_client(GetSpec, "get_spec")
+        self.cli_reset = self.node.create_client(Reset, "reset")
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
         self.spec: RobotSpec = conversions.msg_to_spec(
-            self._call(GetSpec, "get_spec", GetSpec.Request()).spec)
+            self._call(self.cli_spec, GetSpec.Request()).spec)
         self.episode_id, self.step_index = -1, 0
 
     def _spin(self) -> None:
         while not self._stop.is_set() and self.context.ok():
             self.executor.spin_once(timeout_sec=0.05)
 
-    def _call(self, kind, name: str, request):
-        client = self.node.create_client(kind, name)
-        try:
-            if not client.wait_for_service(timeout_sec=self.timeout_s):
-                raise TimeoutError(f"{self.node.get_namespace()}/{name} is not there")
-            future = client.call_async(request)
-            end = time.monotonic() + self.timeout_s
-            while not future.done():
-                if time.monotonic() > end:
-                    raise TimeoutError(f"{name} did not answer in {self.timeout_s:.0f} s")
-                time.sleep(0.01)
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+    def _call(self, client, request):
+        name = client.srv_name
+        if not client.wait_for_service(timeout_sec=self.timeout_s):
+            raise TimeoutError(f"{name} is not there")
+        future = client.call_async(request)
+        end = time.monotonic() + self.timeout_s
+        while not future.done():
+            if time.monotonic() > end:
+                client.remove_pending_request(future)
+                raise TimeoutError(f"{name} did not answer in {self.timeout_s:.0f} s")
+            time.sleep(0.01)
+        return future.result()
 
     def reset(self, seed: int | None = None) -> Obs:
-        answer = self._call(Reset, "reset", Reset.Request(seed=-1 if seed is None else seed))
+        answer = self._call(self.cli_reset, Reset.Request(seed=-1 if seed is None else seed))
         if not answer.success:
             raise RuntimeError(f"the robot refused the reset: {answer.message}")
         first = answer.observation
         self.episode_id, self.step_index = first.episode_id, first.step
-        return to_obs(first)
+        return conversions.observation_to_obs(first)
 
     def step(self, action: np.ndarray) -> Obs:
         self.pub_action.publish(conversions.make_action(
@@ -101,7 +90,7 @@ class RobotOverRos:
                 continue
             if msg.episode_id == self.episode_id and msg.step > self.step_index:
                 self.step_index = msg.step
-                return to_obs(msg)
+                return conversions.observation_to_obs(msg)
 
     def close(self) -> None:
         self._stop.set()

@@ -163,7 +163,7 @@ def write_results(p: Protocol, run_dir: Path, progress: Progress, dead, codes,
         # what the run learned online
         "success_first_n": first, "first_n_episodes": first_count,
         "train_env_steps": progress.train_steps, "eval_env_steps": progress.eval_steps,
-        "train_episodes": sum(r.mode == "train" for r in progress.rows),
+        "train_episodes": progress.train_episodes,
         "eval_episodes": sum(r.mode == "eval" for r in progress.rows),
         "wall_s": round(progress.elapsed, 1), "exit_codes": codes,
         "failed_node": dead.name if dead is not None else None, "interrupted": interrupted,

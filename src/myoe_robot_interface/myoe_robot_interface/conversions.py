@@ -98,6 +98,16 @@ def observation_to_arrays(msg: Observation) -> dict[str, np.ndarray]:
     return row
 
 
+def observation_to_obs(msg: Observation) -> dict[str, Any]:
+    """An Observation as the env API's observation dict (make_observation's inverse): state,
+    images ({name: HxWx3}), goal, reward and flags."""
+    row = observation_to_arrays(msg)
+    obs: dict[str, Any] = {k: v for k, v in row.items() if not k.startswith(IMAGE_PREFIX)}
+    obs["images"] = {k[len(IMAGE_PREFIX):]: v for k, v in row.items()
+                     if k.startswith(IMAGE_PREFIX)}
+    return obs
+
+
 def make_action(values: np.ndarray, *, episode_id: int, step: int, stamp: Time,
                 policy_version: int = 0) -> Action:
     msg = Action()
