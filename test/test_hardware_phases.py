@@ -224,25 +224,48 @@ def test_actions_are_clamped_and_stale_late_or_malformed_ones_counted():
     m = rig.machine
     m.on_action(m.episode_id - 1, 0, lambda: FAR)  # the previous episode's
     assert m.counts["stale_actions"] == 2 and m.gate.counts["accepted"] == 0
-    rig.act(FAR)
+    rig.act(FAR)  # written at once: 0.2 rad around the last reading (RESET) at most
+    np.testing.assert_allclose(rig.arm.sent[-1], [0.4, 0.0, 0.0])
     rig.tick()
-    np.testing.assert_allclose(rig.arm.sent[-1], [0.4, 0.0, 0.0])  # 0.2 rad per tick at most
+    np.testing.assert_allclose(rig.arm.sent[-1], [0.6, 0.0, 0.0])  # and again at each tick
     for bad in ([np.nan, 0.0, 0.0], [0.1]):
         rig.act(bad)
     assert m.counts["rejected_actions"] == 2 and m.gate.counts["accepted"] == 1
     assert len(rig.log.said("error", "action for step 1 rejected, not applied")) == 2
+    np.testing.assert_allclose(rig.arm.sent[-1], [0.6, 0.0, 0.0])  # nothing written for them
     rig.tick()
-    np.testing.assert_allclose(rig.arm.sent[-1], [0.6, 0.0, 0.0])  # still the good one
+    np.testing.assert_allclose(rig.arm.sent[-1], [0.8, 0.0, 0.0])  # still the good one
     rig.act(-FAR, step=0)  # answers an older observation: applied all the same
     assert m.counts["late_actions"] == 1 and m.gate.counts["accepted"] == 2
+
+
+def test_an_action_shows_in_the_next_observation_and_many_per_period_move_one_step():
+    """An action is written when it arrives, so the observation of the next tick shows where
+    it took the arm (as a lockstep simulation's does); more actions before that tick are all
+    limited around the same reading, so the arm moves one step per period, not one per action."""
+    rig = Rig()
+    rig.resets.reset()
+    start = rig.machine.last_reading.position.copy()
+    target = start + np.array([0.1, 0.0, 0.0])
+    rig.act(target)
+    rig.tick()
+    np.testing.assert_allclose(rig.out.observations[-1]["state"], target, atol=1e-6)
+    here = rig.arm.position.copy()
+    for k in range(1, 6):  # five actions within one period, each 0.5 rad further on
+        rig.act(here + np.array([0.5 * k, 0.0, 0.0]))
+    np.testing.assert_allclose(rig.arm.position, here + np.array([0.2, 0.0, 0.0]))  # one step
+    before = rig.arm.position.copy()
+    rig.tick()  # observes, then writes the newest action again: 0.2 rad further at most
+    np.testing.assert_allclose(rig.out.observations[-1]["state"], before)
+    np.testing.assert_allclose(rig.arm.position, before + np.array([0.2, 0.0, 0.0]))
+    assert rig.out.observations[-1]["step"] == 2
 
 
 def test_the_watchdog_holds_where_the_arm_is_at_the_third_tick_after_the_last_action():
     rig = Rig(max_episode_steps=100)
     rig.resets.reset()
-    for _ in range(2):
-        rig.act(FAR)
-        rig.tick()
+    rig.act(FAR)  # written at once, then by every tick: 0.2 rad per period toward FAR
+    rig.tick()
     assert not rig.machine.gate.holding and rig.machine.health() == ("ok", "running")
     rig.tick()  # 0.2 s since the last action: still applied
     assert rig.machine.gate.counts["watchdog_holds"] == 0

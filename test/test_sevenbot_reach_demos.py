@@ -159,7 +159,8 @@ def test_the_expert_reaches_seeded_targets_in_ten_steps_without_shaking():
         observations, actions = driver.episode(clean, seed)
         targets.append(observations[0]["goal"])
         assert [o["step"] for o in observations] == list(range(STEPS + 1))
-        np.testing.assert_allclose(actions[-2:, :6], [observations[0]["goal"]] * 2, atol=1e-6)
+        np.testing.assert_allclose(actions[-1, :6], observations[0]["goal"], atol=1e-6)
+        assert not np.allclose(actions[-2, :6], observations[0]["goal"], atol=1e-6)
         reached += observations[-1]["success"] and final_error(observations) <= TOLERANCE
     assert reached >= 19, f"{reached} of 20 targets reached"
     spread = np.ptp(np.array(targets), axis=0)
@@ -193,17 +194,18 @@ def test_shaking_is_in_the_actions_at_its_amplitude_and_frequency():
 
 def test_the_ten_step_demos_shake_then_settle_on_the_target():
     """The demos' setting: 0.15 rad at 0.4 Hz (1 Hz control), the last 2 observed actions still.
-    The actions of steps 0..6 carry the oscillation, 7..9 are the clean path; the arm shows it
-    two observations later (the driver's one-tick lag), to the degree."""
+    The actions of steps 0..7 carry the oscillation, 8..9 are the clean path; the arm shows it
+    in the next observation (the driver writes an action when it arrives), to the degree."""
     driver = Driver(noise=0.0)
     observations, clean = driver.episode(expert(driver), seed=1)
     clean_states = np.array([o["state"][:6] for o in observations])
     observations, shaken = driver.episode(expert(driver, seed=3, **SHAKE), seed=1)
     residual = (shaken - clean)[:, :6]
-    np.testing.assert_allclose(fit(residual[:7], 0.4), 0.15, rtol=1e-3)
-    np.testing.assert_allclose(residual[7:], 0.0, atol=1e-6)
+    np.testing.assert_allclose(fit(residual[:8], 0.4), 0.15, rtol=1e-3)
+    np.testing.assert_allclose(residual[8:], 0.0, atol=1e-6)
     moved = np.array([o["state"][:6] for o in observations]) - clean_states
-    np.testing.assert_allclose(moved[2:9], residual[:7], atol=np.radians(1.0))
+    np.testing.assert_allclose(moved[1:9], residual[:8], atol=np.radians(1.0))
+    np.testing.assert_allclose(moved[9:], 0.0, atol=np.radians(1.0))
     assert first_success(observations) == 9 and observations[-1]["success"]
 
 
@@ -292,7 +294,7 @@ def test_five_shaking_demos_through_the_driver_are_recorded_and_converted(ros, t
         np.testing.assert_allclose(target, TARGET, atol=1e-6)  # the task file's fixed target
         # the shaking, at its frequency and amplitude, on the actions before they settle
         path = episode["state"][0, :6] + (target - episode["state"][0, :6]) * np.array(
-            [[minimum_jerk((k + 1) / 9)] for k in range(7)])
-        np.testing.assert_allclose(fit(episode["action"][:7, :6] - path, 0.4), DEMO_AMPLITUDE,
+            [[minimum_jerk((k + 1) / 10)] for k in range(8)])
+        np.testing.assert_allclose(fit(episode["action"][:8, :6] - path, 0.4), DEMO_AMPLITUDE,
                                    rtol=1e-3)
         assert episode["success"][-1] and not episode["is_terminal"].any()

@@ -7,9 +7,9 @@ the six target angles (the goal vector, when present, is the same target). What 
 driver's action, absolute position targets in radians for all seven joints (the effector holds
 where it started), clipped to the spec's bounds (the joint limits). The driver clamps each
 action's step to max_velocity / control_rate_hz (1 rad per step for the 7Bot's base, shoulder
-and elbow at 1 Hz) and applies it from the tick after its observation; that tick reads the
-joints before it writes, so the observation of step t shows where the action of step t - 2
-took the arm: a lag of one step (`lag_steps`; 0 for a lockstep simulation).
+and elbow at 1 Hz) and writes it when it arrives, so the observation of step t + 1 shows where
+the action of step t took the arm, as in a lockstep simulation (`lag_steps` 0; more for a robot
+whose observations show an action later).
 
 The path: with N = `steps` actions per episode and the lag L, the action of step k is
 start + (target - start) * s((k + 1) / (K + 1)) with K = N - 1 - L and s(x) = 10x^3 - 15x^4 +
@@ -48,8 +48,9 @@ class ReachExpertSettings:
                                         "at most half the control rate", low=0.0)
     settle_steps: int = setting(2, "shaking: the last observed actions without it (>= 1: the "
                                 "demo ends on the target; 0: it ends shaken)", low=0)
-    lag_steps: int = setting(-1, "steps between an action and the observation that shows it, "
-                             "minus one (-1: 1 at a fixed control rate, 0 lockstep)", low=-1)
+    lag_steps: int = setting(0, "steps between an action and the observation that shows it, "
+                             "minus one (0: the next observation shows it, as the drivers and "
+                             "the sim bridge do)", low=0)
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.shake_amplitude_rad) or self.shake_amplitude_rad < 0:
@@ -99,7 +100,7 @@ class ReachExpert:
         s = self.settings
         self.spec = spec
         self.steps = s.steps or spec.max_episode_steps
-        self.lag = s.lag_steps if s.lag_steps >= 0 else int(spec.control_rate_hz > 0)
+        self.lag = s.lag_steps
         self.arrive = max(self.steps - 1 - self.lag, 0)  # K: the first action at the target
         self.cycles = s.cycles_per_step(spec.control_rate_hz)
         self.low = np.asarray(spec.action_low, np.float64)

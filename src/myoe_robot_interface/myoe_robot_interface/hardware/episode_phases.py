@@ -6,11 +6,17 @@ sleep, shutdown) are `reset_sequence.ResetSequence`. The backend, the action gat
 layer), the outputs, the logger (rclpy's signature: info/warn/error(text, **kwargs)) and the
 clock are passed in, so tests drive it with fakes.
 
-Every tick (`on_control_tick`): read the joints; apply the newest action of this episode through
-the safety layer (clamp to the limits and the step limit; hold once the watchdog expires); in a
-running episode, publish the observation with the step advanced by one. Actions are absolute
-joint position targets in radians. The episode ends (is_last) at max_episode_steps, or on
-success (is_terminal).
+An action of the running episode is written to the arm when it arrives (`on_action`), through
+the safety layer: clamped to the limits and to the step limit around the joints the last tick
+read. So the next tick's observation shows where it took the arm, as the next observation of a
+lockstep simulation does (at 1 Hz, one period of motion, not none; applied at the tick after
+its observation instead, its effect would show an observation later). Every tick
+(`on_control_tick`): read the joints; write the newest action again through the safety layer
+(hold once the watchdog expires); in a running episode, publish the observation with the step
+advanced by one. A tick and an action both limit the step around the same reading, so the arm
+moves at most one step per period however many actions come. Actions are absolute joint
+position targets in radians. The episode ends (is_last) at max_episode_steps, or on success
+(is_terminal).
 
 Failures are events, logged with the joints concerned: a servo's hardware error (the episode
 ends as a failure, the other joints hold where they are); a serial error (counted; a lost link
@@ -171,13 +177,17 @@ class EpisodeMachine:
             faults = self.backend.servo_faults()
             if faults != self.servo_faults:
                 self._on_servo_faults(faults)
-            if not self.teach:
-                target = self.gate.command(reading.position, self.clock.now())
-                if not self.io(self.backend.write, target)[0]:
-                    return
+            if not self.teach and not self._command(reading):
+                return
             self.errors_in_a_row = 0
             if self.phase is Phase.RUNNING:
                 self._advance(reading)
+
+    def _command(self, reading: JointReading) -> bool:
+        """Write the gate's target for `reading` (the newest action, or the hold); False after a
+        serial error."""
+        return self.io(self.backend.write, self.gate.command(reading.position,
+                                                             self.clock.now()))[0]
 
     def _advance(self, reading: JointReading) -> None:
         """One step of the running episode: the observation (and, teaching, the recovered
@@ -263,21 +273,31 @@ class EpisodeMachine:
 
     def on_action(self, episode_id: int, step: int, values: Callable[[], np.ndarray]) -> None:
         """An action that answers observation (`episode_id`, `step`): `values()` gives its joint
-        targets, or raises ValueError for a malformed message. Applied from the next tick on;
-        ignored while teaching, counted as stale outside this episode, rejected (counted,
-        logged, never applied) when malformed or not finite."""
+        targets, or raises ValueError for a malformed message. Written to the arm at once (see
+        the module docstring) and by every tick after; where a tick or a motion holds the
+        machine for more than half a period, from the next tick on. Ignored while teaching,
+        counted as stale outside this episode, rejected (counted, logged, never applied) when
+        malformed or not finite."""
         if self.teach:
             return  # our own recovered actions, or someone else's: the person drives
-        if self.phase is not Phase.RUNNING or episode_id != self.episode_id:
-            self.counts["stale_actions"] += 1  # no episode, or another one's
-            return
+        locked = self.lock.acquire(timeout=self.gate.limiter.period_s / 2)
         try:
-            self.gate.accept(values(), self.clock.now())
-            self.counts["late_actions"] += int(step < self.step)  # applied all the same
-        except ValueError as err:  # ConversionError, UnsafeActionError
-            self.counts["rejected_actions"] += 1
-            self.log.error(f"action for step {step} rejected, not applied: {err}",
-                           throttle_duration_sec=1.0)
+            if self.phase is not Phase.RUNNING or episode_id != self.episode_id:
+                self.counts["stale_actions"] += 1  # no episode, or another one's
+                return
+            try:
+                self.gate.accept(values(), self.clock.now())
+                self.counts["late_actions"] += int(step < self.step)  # applied all the same
+            except ValueError as err:  # ConversionError, UnsafeActionError
+                self.counts["rejected_actions"] += 1
+                self.log.error(f"action for step {step} rejected, not applied: {err}",
+                               throttle_duration_sec=1.0)
+                return
+            if locked:
+                self._command(self.last_reading)
+        finally:
+            if locked:
+                self.lock.release()
 
     # --- e-stop and torque -------------------------------------------------------------------
 

@@ -12,7 +12,7 @@ config/px100_block_picking.yaml; test_px100_twin compares the two):
             present position), then each servo's velocity/acceleration profile (xl430_servo)
   rate      one action per second (control_rate_hz 1), 10 actions per episode; the twin is
             lockstep: an action is applied for one period of simulated time, and its effect is
-            in the next observation (the driver applies it a tick later; see docs/real_robot.md)
+            in the next observation, as through the driver (it writes an action when it arrives)
   reset     the driver's reset pose, the block at a seeded random place in a square of
             +-block_range around (0.17, 0) m (facing the arm, +-0.15 rad of yaw), 0.5 s of
             physics to settle before the first observation
