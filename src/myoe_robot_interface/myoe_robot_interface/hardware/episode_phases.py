@@ -6,17 +6,13 @@ sleep, shutdown) are `reset_sequence.ResetSequence`. The backend, the action gat
 layer), the outputs, the logger (rclpy's signature: info/warn/error(text, **kwargs)) and the
 clock are passed in, so tests drive it with fakes.
 
-An action of the running episode is written to the arm when it arrives (`on_action`), through
-the safety layer: clamped to the limits and to the step limit around the joints the last tick
-read. So the next tick's observation shows where it took the arm, as the next observation of a
-lockstep simulation does (at 1 Hz, one period of motion, not none; applied at the tick after
-its observation instead, its effect would show an observation later). Every tick
-(`on_control_tick`): read the joints; write the newest action again through the safety layer
-(hold once the watchdog expires); in a running episode, publish the observation with the step
-advanced by one. A tick and an action both limit the step around the same reading, so the arm
-moves at most one step per period however many actions come. Actions are absolute joint
-position targets in radians. The episode ends (is_last) at max_episode_steps, or on success
-(is_terminal).
+An action is written when it arrives (`on_action`) through the safety layer (clamped to the
+limits, and to the step limit around the last tick's reading), so the next observation shows
+it, as a lockstep simulation's does. Every tick (`on_control_tick`): read the joints; write the
+newest action again (the step limit around this reading; hold once the watchdog expires); in a
+running episode, publish the observation with the step advanced by one. Actions are absolute
+joint position targets in radians. The episode ends (is_last) at max_episode_steps, or on
+success (is_terminal).
 
 Failures are events, logged with the joints concerned: a servo's hardware error (the episode
 ends as a failure, the other joints hold where they are); a serial error (counted; a lost link
@@ -273,11 +269,9 @@ class EpisodeMachine:
 
     def on_action(self, episode_id: int, step: int, values: Callable[[], np.ndarray]) -> None:
         """An action that answers observation (`episode_id`, `step`): `values()` gives its joint
-        targets, or raises ValueError for a malformed message. Written to the arm at once (see
-        the module docstring) and by every tick after; where a tick or a motion holds the
-        machine for more than half a period, from the next tick on. Ignored while teaching,
-        counted as stale outside this episode, rejected (counted, logged, never applied) when
-        malformed or not finite."""
+        targets, or raises ValueError for a malformed message. Written at once (from the next
+        tick on where a tick or motion holds the machine for half a period); ignored while
+        teaching, stale outside this episode, rejected (counted, logged) when malformed."""
         if self.teach:
             return  # our own recovered actions, or someone else's: the person drives
         locked = self.lock.acquire(timeout=self.gate.limiter.period_s / 2)
