@@ -115,7 +115,7 @@ def test_a_killed_recorder_leaves_its_completed_episodes_readable(ros, tmp_path)
     bag = tmp_path / "demo"
     proc = subprocess.Popen(
         [sys.executable, "-m", "myoe_agent.tools.ros2_run", "myoe_agent", "record_demo",
-         "--ros-args", "-p", f"output:={bag}", "-p", "close_delay_s:=0.1"],
+         "--ros-args", "-p", f"output:={bag}", "-p", "close_delay_s:=1.0"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=dict(os.environ),
         preexec_fn=die_with_parent())
     try:
@@ -128,6 +128,12 @@ def test_a_killed_recorder_leaves_its_completed_episodes_readable(ros, tmp_path)
                 custom_json(read_metadata(bag).get("custom_data"), KEY_EPISODES) or []) == 2
 
         ros.spin_until(listed, 15, "two finished episodes in metadata.yaml")
+        # both whole as recorded: an episode's last action, which can be taken after its last
+        # observation under load, came within close_delay_s (1 s; 0.1 s was too short beside a
+        # busy machine, and the converter then skips the episode as incomplete)
+        entries = custom_json(read_metadata(bag).get("custom_data"), KEY_EPISODES)
+        assert [(e["episode_id"], e["complete"]) for e in entries] == [(0, True), (1, True)], \
+            entries
         time.sleep(0.3)
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
